@@ -1,0 +1,130 @@
+"""Force stages. Each adds its force into a buffer `f` (N, shape (P, 2)) for one world.
+
+`accumulate_forces` runs the force stages a scene declared, in order, and nothing else:
+the program is built once from the scene (see `world.py`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+from squishy_env.physics.model import Model
+
+GRAVITY, SPRINGS, PRESSURE, DRAG, CONTROL = 0, 1, 2, 3, 4
+FORCE_STAGES = {
+    "gravity": GRAVITY,
+    "springs": SPRINGS,
+    "pressure": PRESSURE,
+    "drag": DRAG,
+    "control": CONTROL,
+}
+
+MIN_SPRING_LENGTH = 1e-9
+"""m: below this a spring has no direction and exerts no force (coincident points)."""
+
+
+@njit(cache=True)
+def add_gravity(f: np.ndarray, m: Model) -> None:
+    """Weight m g of every point."""
+    for p in range(f.shape[0]):
+        f[p, 0] += m.point_masses[p] * m.gravity[0]
+        f[p, 1] += m.point_masses[p] * m.gravity[1]
+
+
+@njit(cache=True)
+def add_spring_forces(x: np.ndarray, v: np.ndarray, f: np.ndarray, m: Model) -> None:
+    """Hooke's law plus damping along each spring, equal and opposite on its ends.
+
+    F = k (L - L0) + c (v_b - v_a) . n along n = (x_b - x_a) / L, pulling a toward b
+    when stretched (positive F) and b toward a.
+    """
+    for s in range(m.spring_points.shape[0]):
+        a = m.spring_points[s, 0]
+        b = m.spring_points[s, 1]
+        dx = x[b, 0] - x[a, 0]
+        dy = x[b, 1] - x[a, 1]
+        length = np.sqrt(dx * dx + dy * dy)
+        if length < MIN_SPRING_LENGTH:
+            continue
+        nx = dx / length
+        ny = dy / length
+        closing_speed = (v[b, 0] - v[a, 0]) * nx + (v[b, 1] - v[a, 1]) * ny
+        tension = (
+            m.spring_stiffness[s] * (length - m.spring_rest_lengths[s])
+            + m.spring_damping[s] * closing_speed
+        )
+        f[a, 0] += tension * nx
+        f[a, 1] += tension * ny
+        f[b, 0] -= tension * nx
+        f[b, 1] -= tension * ny
+
+
+@njit(cache=True)
+def outline_area(x: np.ndarray, m: Model, body: int) -> float:
+    """Signed area of a body's outline, m^2 (positive while counter-clockwise)."""
+    start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
+    twice_area = 0.0
+    for k in range(start, stop):
+        i = m.outline_points[k]
+        j = m.outline_points[start + (k + 1 - start) % (stop - start)]
+        twice_area += x[i, 0] * x[j, 1] - x[j, 0] * x[i, 1]
+    return 0.5 * twice_area
+
+
+@njit(cache=True)
+def add_pressure_forces(x: np.ndarray, f: np.ndarray, m: Model) -> None:
+    """Ideal gas inside a closed outline: pressure nRT / A pushes each edge outward.
+
+    In 2D pressure is a force per length (N/m); an edge of length L feels P L along its
+    outward normal, shared by its two ends. The area is floored at `body_min_areas`
+    so a crushed body's force stays bounded.
+    """
+    for body in range(m.body_gas_constants.shape[0]):
+        if m.body_gas_constants[body] == 0.0:
+            continue
+        area = max(outline_area(x, m, body), m.body_min_areas[body])
+        pressure = m.body_gas_constants[body] / area
+        start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
+        for k in range(start, stop):
+            i = m.outline_points[k]
+            j = m.outline_points[start + (k + 1 - start) % (stop - start)]
+            # Outward normal times length for a counter-clockwise edge i -> j.
+            fx = 0.5 * pressure * (x[j, 1] - x[i, 1])
+            fy = -0.5 * pressure * (x[j, 0] - x[i, 0])
+            f[i, 0] += fx
+            f[i, 1] += fy
+            f[j, 0] += fx
+            f[j, 1] += fy
+
+
+@njit(cache=True)
+def add_drag(v: np.ndarray, f: np.ndarray, m: Model) -> None:
+    """Linear air drag, -drag * v on every point."""
+    for p in range(f.shape[0]):
+        f[p, 0] -= m.drag * v[p, 0]
+        f[p, 1] -= m.drag * v[p, 1]
+
+
+@njit(cache=True)
+def accumulate_forces(
+    program: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    control: np.ndarray,
+    f: np.ndarray,
+    m: Model,
+) -> None:
+    """Overwrite `f` with the sum of the force stages listed in `program`."""
+    f[:] = 0.0
+    for stage in program:
+        if stage == GRAVITY:
+            add_gravity(f, m)
+        elif stage == SPRINGS:
+            add_spring_forces(x, v, f, m)
+        elif stage == PRESSURE:
+            add_pressure_forces(x, f, m)
+        elif stage == DRAG:
+            add_drag(v, f, m)
+        elif stage == CONTROL:
+            f += control

@@ -1,0 +1,92 @@
+"""The fixed description of a scene, shared by every world of a batch.
+
+`Model` holds the hot arrays the compiled step streams through; `Layout` holds the
+cold bookkeeping (names, which points belong to which body) that only Python reads.
+Units are SI throughout: metres, kilograms, seconds, newtons.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import NamedTuple
+
+import numpy as np
+
+
+class Model(NamedTuple):
+    """Arrays that do not change while a world steps. P points, S springs, B bodies,
+    E outline entries, C static colliders, V static vertices."""
+
+    point_inverse_masses: np.ndarray
+    """1/kg, shape (P,), float64. 0 marks a pinned point."""
+    point_masses: np.ndarray
+    """kg, shape (P,), float64. Pinned points keep their mass here (for energy)."""
+    spring_points: np.ndarray
+    """Point indices (a, b) of each spring, shape (S, 2), int64."""
+    spring_rest_lengths: np.ndarray
+    """m, shape (S,), float64."""
+    spring_stiffness: np.ndarray
+    """N/m, shape (S,), float64."""
+    spring_damping: np.ndarray
+    """N s/m, shape (S,), float64 (along the spring)."""
+    body_point_ranges: np.ndarray
+    """[start, stop) of each body's points, shape (B, 2), int64."""
+    body_outline_ranges: np.ndarray
+    """[start, stop) of each body's loop in `outline_points`, shape (B, 2), int64."""
+    outline_points: np.ndarray
+    """Point indices of every body's boundary loop, counter-clockwise, shape (E,), int64."""
+    body_restitution: np.ndarray
+    """Coefficient of restitution, non-dimensional, shape (B,), float64."""
+    body_friction: np.ndarray
+    """Coulomb friction coefficient, non-dimensional, shape (B,), float64."""
+    body_gas_constants: np.ndarray
+    """nRT of the enclosed gas, N m (pressure x area in 2D), shape (B,); 0 = no gas."""
+    body_min_areas: np.ndarray
+    """m^2, shape (B,): the area floor of the pressure law, so a crushed body's
+    pressure force stays finite."""
+    static_vertices: np.ndarray
+    """m, shape (V, 2), float64: every static collider's vertices, counter-clockwise."""
+    static_ranges: np.ndarray
+    """[start, stop) of each collider in `static_vertices`, shape (C, 2), int64."""
+    static_boxes: np.ndarray
+    """Bounding box (xmin, ymin, xmax, ymax) of each collider, m, shape (C, 4)."""
+    static_restitution: np.ndarray
+    """Non-dimensional, shape (C,), float64."""
+    static_friction: np.ndarray
+    """Non-dimensional, shape (C,), float64."""
+    gravity: np.ndarray
+    """m/s^2, shape (2,), float64."""
+    drag: float
+    """Linear air drag per point, N s/m: force -drag * velocity."""
+    restitution_threshold: float
+    """m/s: contacts approaching slower than this do not bounce (resting contact)."""
+
+    @property
+    def num_points(self) -> int:
+        return self.point_inverse_masses.shape[0]
+
+    @property
+    def num_bodies(self) -> int:
+        return self.body_point_ranges.shape[0]
+
+
+@dataclass(frozen=True)
+class Layout:
+    """Cold bookkeeping about a model's bodies and colliders (read by Python only)."""
+
+    body_names: tuple[str, ...]
+    body_builders: tuple[str, ...]
+    static_names: tuple[str, ...]
+    initial_positions: np.ndarray
+    """m, shape (P, 2): the positions a fresh world starts from."""
+    initial_velocities: np.ndarray
+    """m/s, shape (P, 2)."""
+
+    def body_index(self, name: str) -> int:
+        """Index of the body called `name`; `ValueError` naming the known ones."""
+        try:
+            return self.body_names.index(name)
+        except ValueError:
+            raise ValueError(
+                f"no body named {name!r}; bodies are {list(self.body_names)}"
+            ) from None

@@ -1,0 +1,438 @@
+"""Scenes: a YAML file (or the same dict) validated into a `Model` and a `World`.
+
+A scene names its bodies, static colliders, timestep, integrator and the effects it
+calls for; every key is checked, and a bad one raises a `ValueError` whose message
+starts with the key's path (``bodies[0].mass: must be > 0, got -1.0``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+
+from squishy_env.physics import builders
+from squishy_env.physics.builders import BodyShape, signed_area
+from squishy_env.physics.contacts import CONTACT_STAGES, point_in_polygon
+from squishy_env.physics.forces import FORCE_STAGES
+from squishy_env.physics.integrators import INTEGRATORS
+from squishy_env.physics.model import Layout, Model
+from squishy_env.physics.world import World
+
+DEFAULT_RESTITUTION = 0.2
+DEFAULT_FRICTION = 0.5
+MIN_POINT_SEPARATION = 1e-6
+"""m: two points of one body closer than this are coincident, a config error."""
+
+_COMMON_BODY_KEYS = {
+    "name", "builder", "mass", "stiffness", "damping", "restitution", "friction",
+    "velocity", "pinned",
+}  # fmt: skip
+_BUILDER_KEYS = {
+    "rectangle": {"center", "size", "angle"},
+    "ring_blob": {"center", "radius", "points"},
+    "pressure_ring": {"center", "radius", "points", "pressure", "min_area_fraction"},
+    "polygon": {"vertices"},
+}
+_SCENE_KEYS = {
+    "dt", "substeps", "integrator", "gravity", "drag", "restitution_threshold",
+    "effects", "arena", "bodies", "statics",
+}  # fmt: skip
+_ARENA_KEYS = {"width", "height", "wall_thickness", "restitution", "friction"}
+_STATIC_KEYS = {"name", "box", "polygon", "restitution", "friction"}
+
+
+# --- small validators: each takes the key's path for its message -------------------
+
+
+def _check_keys(where: str, given: Mapping, allowed: set[str]) -> None:
+    if not isinstance(given, Mapping):
+        raise ValueError(f"{where}: must be a mapping, got {type(given).__name__}")
+    unknown = sorted(set(given) - allowed)
+    if unknown:
+        raise ValueError(f"{where}: unknown key {unknown[0]!r}; allowed keys: {sorted(allowed)}")
+
+
+def _number(where: str, value: Any, *, low: float | None = None, low_open: bool = False,
+            high: float | None = None) -> float:  # fmt: skip
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ValueError(f"{where}: must be a number, got {value!r}")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ValueError(f"{where}: must be finite, got {value}")
+    if low is not None and (value <= low if low_open else value < low):
+        raise ValueError(f"{where}: must be {'>' if low_open else '>='} {low:g}, got {value:g}")
+    if high is not None and value > high:
+        raise ValueError(f"{where}: must be <= {high:g}, got {value:g}")
+    return value
+
+
+def _integer(where: str, value: Any, *, low: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise ValueError(f"{where}: must be an integer, got {value!r}")
+    if value < low:
+        raise ValueError(f"{where}: must be >= {low}, got {value}")
+    return value
+
+
+def _vector(where: str, value: Any) -> np.ndarray:
+    if not isinstance(value, (list, tuple)) or len(value) != 2:
+        raise ValueError(f"{where}: must be a pair [x, y], got {value!r}")
+    return np.array([_number(f"{where}[{i}]", c) for i, c in enumerate(value)])
+
+
+def _loop(where: str, value: Any) -> np.ndarray:
+    """A simple polygon given as [[x, y], ...]; returned counter-clockwise."""
+    if not isinstance(value, (list, tuple)) or len(value) < 3:
+        raise ValueError(f"{where}: must list at least 3 vertices [[x, y], ...], got {value!r}")
+    loop = np.array([_vector(f"{where}[{i}]", p) for i, p in enumerate(value)])
+    _check_outline(where, loop)
+    return loop if signed_area(loop) > 0 else loop[::-1].copy()
+
+
+def _check_outline(where: str, loop: np.ndarray) -> None:
+    """Refuse coincident vertices, zero area and self-crossing loops."""
+    n = len(loop)
+    gaps = np.linalg.norm(loop[:, None, :] - loop[None, :, :], axis=2)
+    gaps[np.diag_indices(n)] = np.inf
+    if gaps.min() < MIN_POINT_SEPARATION:
+        i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+        raise ValueError(f"{where}: vertices {i} and {j} coincide")
+    scale = np.ptp(loop, axis=0).max()
+    if abs(signed_area(loop)) < 1e-9 * scale * scale:
+        raise ValueError(f"{where}: outline has zero area (collinear vertices)")
+    for a in range(n):
+        for b in range(a + 2, n):
+            if a == 0 and b == n - 1:
+                continue  # neighbours through the wrap-around
+            if _segments_cross(loop[a], loop[(a + 1) % n], loop[b], loop[(b + 1) % n]):
+                raise ValueError(f"{where}: outline crosses itself (edges {a} and {b})")
+
+
+def _segments_cross(p1, p2, q1, q2) -> bool:
+    """True if the two segments cross at a single interior point."""
+
+    def orient(a, b, c) -> float:
+        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
+
+    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
+    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
+    return d1 * d2 < 0 and d3 * d4 < 0
+
+
+def _polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
+    """True if the interiors of two simple polygons intersect (touching is fine)."""
+    for i in range(len(a)):
+        for j in range(len(b)):
+            if _segments_cross(a[i], a[(i + 1) % len(a)], b[j], b[(j + 1) % len(b)]):
+                return True
+    # No crossing edges: one may still lie wholly inside the other.
+    inside_b = point_in_polygon(*_interior_point(a), b, len(b))
+    return inside_b or point_in_polygon(*_interior_point(b), a, len(a))
+
+
+def _interior_point(loop: np.ndarray) -> np.ndarray:
+    """A point just inside a counter-clockwise loop, next to its first edge's middle."""
+    mid = 0.5 * (loop[0] + loop[1])
+    edge = loop[1] - loop[0]
+    inward = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
+    return mid + 1e-7 * np.ptp(loop, axis=0).max() * inward
+
+
+# --- bodies and colliders --------------------------------------------------------
+
+
+def _build_shape(where: str, spec: Mapping) -> BodyShape:
+    builder = spec["builder"]
+    if builder == "rectangle":
+        size = _vector(f"{where}.size", spec.get("size", [1.0, 1.0]))
+        if (size <= 0).any():
+            raise ValueError(f"{where}.size: both sides must be > 0, got {size.tolist()}")
+        angle = _number(f"{where}.angle", spec.get("angle", 0.0))
+        return builders.rectangle(_vector(f"{where}.center", spec["center"]), size, angle)
+    if builder in ("ring_blob", "pressure_ring"):
+        radius = _number(f"{where}.radius", spec.get("radius", 0.5), low=0.0, low_open=True)
+        points = _integer(f"{where}.points", spec.get("points", 24), low=3)
+        center = _vector(f"{where}.center", spec["center"])
+        build = builders.ring_blob if builder == "ring_blob" else builders.pressure_ring
+        return build(center, radius, points)
+    return builders.polygon(_loop(f"{where}.vertices", spec["vertices"]))
+
+
+def _body(where: str, spec: Mapping, index: int) -> dict:
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"{where}: must be a mapping, got {type(spec).__name__}")
+    builder = spec.get("builder")
+    if builder not in _BUILDER_KEYS:
+        allowed = sorted(_BUILDER_KEYS)
+        raise ValueError(f"{where}.builder: must be one of {allowed}, got {builder!r}")
+    _check_keys(where, spec, _COMMON_BODY_KEYS | _BUILDER_KEYS[builder])
+    required = {"polygon": "vertices"}.get(builder, "center")
+    if required not in spec:
+        raise ValueError(f"{where}.{required}: required for builder {builder!r}")
+    shape = _build_shape(where, spec)
+    _check_outline(f"{where} outline", shape.points[shape.outline])
+    mass = _number(f"{where}.mass", spec.get("mass", 1.0), low=0.0, low_open=True)
+    pinned = spec.get("pinned", [])
+    if not isinstance(pinned, list) or any(
+        isinstance(p, bool) or not isinstance(p, int) or not 0 <= p < len(shape.points)
+        for p in pinned
+    ):
+        raise ValueError(
+            f"{where}.pinned: must list point indices in [0, {len(shape.points)}), got {pinned!r}"
+        )
+    gas, min_area = 0.0, 0.0
+    if builder == "pressure_ring":
+        pressure = _number(f"{where}.pressure", spec.get("pressure", 50.0), low=0.0, low_open=True)
+        fraction = _number(
+            f"{where}.min_area_fraction", spec.get("min_area_fraction", 0.05),
+            low=0.0, low_open=True, high=1.0,
+        )  # fmt: skip
+        rest_area = signed_area(shape.points[shape.outline])
+        gas, min_area = pressure * rest_area, fraction * rest_area
+    return {
+        "name": str(spec.get("name", f"body{index}")),
+        "builder": builder,
+        "shape": shape,
+        "point_mass": mass / len(shape.points),
+        "stiffness": _number(f"{where}.stiffness", spec.get("stiffness", 500.0), low=0.0),
+        "damping": _number(f"{where}.damping", spec.get("damping", 2.0), low=0.0),
+        "restitution": _number(
+            f"{where}.restitution", spec.get("restitution", DEFAULT_RESTITUTION), low=0.0, high=1.0
+        ),
+        "friction": _number(f"{where}.friction", spec.get("friction", DEFAULT_FRICTION), low=0.0),
+        "velocity": _vector(f"{where}.velocity", spec.get("velocity", [0.0, 0.0])),
+        "pinned": pinned,
+        "gas": gas,
+        "min_area": min_area,
+    }
+
+
+def _box_loop(where: str, spec: Any) -> np.ndarray:
+    _check_keys(where, spec, {"center", "size", "angle"})
+    if "center" not in spec or "size" not in spec:
+        raise ValueError(f"{where}: needs 'center' and 'size'")
+    size = _vector(f"{where}.size", spec["size"])
+    if (size <= 0).any():
+        raise ValueError(f"{where}.size: both sides must be > 0, got {size.tolist()}")
+    angle = _number(f"{where}.angle", spec.get("angle", 0.0))
+    return builders.rectangle(_vector(f"{where}.center", spec["center"]), size, angle).points
+
+
+def _static(where: str, spec: Mapping, index: int) -> dict:
+    _check_keys(where, spec, _STATIC_KEYS)
+    if ("box" in spec) == ("polygon" in spec):
+        raise ValueError(f"{where}: give exactly one of 'box' or 'polygon'")
+    loop = _box_loop(f"{where}.box", spec["box"]) if "box" in spec else None
+    if loop is None:
+        loop = _loop(f"{where}.polygon", spec["polygon"])
+    return {
+        "name": str(spec.get("name", f"static{index}")),
+        "loop": loop,
+        "restitution": _number(
+            f"{where}.restitution", spec.get("restitution", DEFAULT_RESTITUTION), low=0.0, high=1.0
+        ),
+        "friction": _number(f"{where}.friction", spec.get("friction", DEFAULT_FRICTION), low=0.0),
+    }
+
+
+def arena_statics(spec: Mapping) -> list[dict]:
+    """Floor, ceiling and walls of a closed box [0, width] x [0, height], as static
+    collider specs that touch at the corners but do not overlap."""
+    _check_keys("arena", spec, _ARENA_KEYS)
+    width = _number("arena.width", spec.get("width", 10.0), low=0.0, low_open=True)
+    height = _number("arena.height", spec.get("height", 7.5), low=0.0, low_open=True)
+    wall = _number("arena.wall_thickness", spec.get("wall_thickness", 1.0), low=0.0, low_open=True)
+    material = {k: spec[k] for k in ("restitution", "friction") if k in spec}
+    boxes = {
+        "floor": ([width / 2, -wall / 2], [width + 2 * wall, wall]),
+        "ceiling": ([width / 2, height + wall / 2], [width + 2 * wall, wall]),
+        "left_wall": ([-wall / 2, height / 2], [wall, height]),
+        "right_wall": ([width + wall / 2, height / 2], [wall, height]),
+    }
+    return [
+        {"name": name, "box": {"center": c, "size": s}, **material}
+        for name, (c, s) in boxes.items()
+    ]
+
+
+# --- the scene ---------------------------------------------------------------------
+
+
+class Scene:
+    """A validated scene. Build worlds from it with `build(num_worlds)`."""
+
+    def __init__(self, spec: Mapping[str, Any]) -> None:
+        _check_keys("scene", spec, _SCENE_KEYS)
+        self.spec = dict(spec)
+        self.dt = _number("dt", spec.get("dt", 1.0 / 60.0), low=0.0, low_open=True)
+        self.substeps = _integer("substeps", spec.get("substeps", 8), low=1)
+        self.integrator = spec.get("integrator", "semi_implicit_euler")
+        if self.integrator not in INTEGRATORS:
+            raise ValueError(
+                f"integrator: unknown integrator {self.integrator!r}; "
+                f"valid integrators: {sorted(INTEGRATORS)}"
+            )
+        self.gravity = _vector("gravity", spec.get("gravity", [0.0, -9.81]))
+        self.drag = _number("drag", spec.get("drag", 0.0), low=0.0)
+        self.restitution_threshold = _number(
+            "restitution_threshold", spec.get("restitution_threshold", 0.5), low=0.0
+        )
+        bodies = spec.get("bodies", [])
+        if not isinstance(bodies, list) or not bodies:
+            raise ValueError("bodies: must be a non-empty list of bodies")
+        self.bodies = [_body(f"bodies[{i}]", b, i) for i, b in enumerate(bodies)]
+        statics = spec.get("statics", [])
+        if not isinstance(statics, list):
+            raise ValueError("statics: must be a list of static colliders")
+        static_specs = [(f"statics[{i}]", s) for i, s in enumerate(statics)]
+        if "arena" in spec:
+            static_specs += [(f"arena.{s['name']}", s) for s in arena_statics(spec["arena"])]
+        self.statics = [_static(where, s, i) for i, (where, s) in enumerate(static_specs)]
+        for i, a in enumerate(self.statics):
+            for b in self.statics[i + 1 :]:
+                if _polygons_overlap(a["loop"], b["loop"]):
+                    raise ValueError(
+                        f"statics: colliders {a['name']!r} and {b['name']!r} overlap; "
+                        "static colliders may touch but not overlap"
+                    )
+        names = [b["name"] for b in self.bodies]
+        if len(set(names)) != len(names):
+            raise ValueError(f"bodies: names must be unique, got {names}")
+        self.effects = self._effects(spec.get("effects"))
+
+    def _effects(self, declared: Any) -> tuple[str, ...]:
+        """The effects the scene calls for; inferred from its contents when not declared."""
+        present = {
+            "gravity": bool(np.any(self.gravity != 0.0)),
+            "springs": any(len(b["shape"].springs) for b in self.bodies),
+            "pressure": any(b["gas"] > 0 for b in self.bodies),
+            "drag": self.drag > 0,
+            "control": False,
+            "static_contacts": bool(self.statics),
+            "body_contacts": len(self.bodies) > 1,
+        }
+        present["friction"] = (present["static_contacts"] or present["body_contacts"]) and any(
+            b["friction"] > 0 for b in self.bodies
+        )
+        if declared is None:
+            return tuple(name for name, used in present.items() if used)
+        valid = [*FORCE_STAGES, *CONTACT_STAGES]
+        if not isinstance(declared, list) or not all(isinstance(e, str) for e in declared):
+            raise ValueError(f"effects: must be a list of effect names from {valid}")
+        for name in declared:
+            if name not in valid:
+                raise ValueError(f"effects: unknown effect {name!r}; valid effects: {valid}")
+        needs = {
+            "pressure": ("pressure", "no body is a pressure_ring"),
+            "drag": ("drag", "drag is 0"),
+            "static_contacts": ("static_contacts", "the scene has no static colliders"),
+            "body_contacts": ("body_contacts", "the scene has only one body"),
+        }
+        for name, (key, reason) in needs.items():
+            if name in declared and not present[key]:
+                raise ValueError(f"effects: {name!r} is declared but {reason}")
+        if "friction" in declared and not {"static_contacts", "body_contacts"} & set(declared):
+            raise ValueError("effects: 'friction' needs 'static_contacts' or 'body_contacts'")
+        return tuple(dict.fromkeys(declared))
+
+    def model(self) -> tuple[Model, Layout]:
+        """The fixed arrays and bookkeeping of this scene."""
+        positions, velocities, inv_masses, masses = [], [], [], []
+        springs, rest, stiffness, damping = [], [], [], []
+        point_ranges, outline_ranges, outline = [], [], []
+        offset = 0
+        for body in self.bodies:
+            shape: BodyShape = body["shape"]
+            n = len(shape.points)
+            positions.append(shape.points)
+            body_velocities = np.tile(body["velocity"], (n, 1))
+            inverse = np.full(n, 1.0 / body["point_mass"])
+            inverse[body["pinned"]] = 0.0
+            body_velocities[body["pinned"]] = 0.0
+            velocities.append(body_velocities)
+            inv_masses.append(inverse)
+            masses.append(np.full(n, body["point_mass"]))
+            springs.append(shape.springs + offset)
+            a, b = shape.points[shape.springs[:, 0]], shape.points[shape.springs[:, 1]]
+            rest.append(np.linalg.norm(b - a, axis=1))
+            stiffness.append(np.full(len(shape.springs), body["stiffness"]))
+            damping.append(np.full(len(shape.springs), body["damping"]))
+            point_ranges.append((offset, offset + n))
+            outline_ranges.append((len(outline), len(outline) + len(shape.outline)))
+            outline.extend(shape.outline + offset)
+            offset += n
+        loops = [s["loop"] for s in self.statics]
+        bounds = np.cumsum([0] + [len(loop) for loop in loops])
+        model = Model(
+            point_inverse_masses=np.concatenate(inv_masses),
+            point_masses=np.concatenate(masses),
+            spring_points=np.concatenate(springs).astype(np.int64).reshape(-1, 2),
+            spring_rest_lengths=np.concatenate(rest),
+            spring_stiffness=np.concatenate(stiffness),
+            spring_damping=np.concatenate(damping),
+            body_point_ranges=np.array(point_ranges, dtype=np.int64),
+            body_outline_ranges=np.array(outline_ranges, dtype=np.int64),
+            outline_points=np.array(outline, dtype=np.int64),
+            body_restitution=np.array([b["restitution"] for b in self.bodies]),
+            body_friction=np.array([b["friction"] for b in self.bodies]),
+            body_gas_constants=np.array([b["gas"] for b in self.bodies]),
+            body_min_areas=np.array([b["min_area"] for b in self.bodies]),
+            static_vertices=np.concatenate(loops) if loops else np.zeros((0, 2)),
+            static_ranges=np.stack([bounds[:-1], bounds[1:]], axis=1).astype(np.int64),
+            static_boxes=np.array(
+                [[*loop.min(axis=0), *loop.max(axis=0)] for loop in loops]
+            ).reshape(-1, 4),
+            static_restitution=np.array([s["restitution"] for s in self.statics]),
+            static_friction=np.array([s["friction"] for s in self.statics]),
+            gravity=self.gravity.copy(),
+            drag=self.drag,
+            restitution_threshold=self.restitution_threshold,
+        )
+        layout = Layout(
+            body_names=tuple(b["name"] for b in self.bodies),
+            body_builders=tuple(b["builder"] for b in self.bodies),
+            static_names=tuple(s["name"] for s in self.statics),
+            initial_positions=np.concatenate(positions),
+            initial_velocities=np.concatenate(velocities),
+        )
+        return model, layout
+
+    def build(self, num_worlds: int = 1) -> World:
+        """A `World` of `num_worlds` copies of this scene."""
+        model, layout = self.model()
+        return World(
+            model, layout, self.effects, self.integrator, self.dt, self.substeps, num_worlds
+        )
+
+
+def bundled_scene_path(name: str) -> Path:
+    """Path of a scene shipped with the package (`configs/scenes/NAME.yaml`)."""
+    folder = resources.files("squishy_env.scenes")
+    available = sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".yaml"))
+    if name not in available:
+        raise ValueError(f"no bundled scene {name!r}; bundled scenes: {available}")
+    return Path(str(folder / f"{name}.yaml"))
+
+
+def load_scene(source: str | Path | Mapping[str, Any]) -> Scene:
+    """A `Scene` from a dict, a YAML path, or the name of a bundled scene."""
+    if isinstance(source, Mapping):
+        return Scene(source)
+    path = Path(source)
+    if not path.suffix and not path.exists():
+        path = bundled_scene_path(str(source))
+    if not path.is_file():
+        raise ValueError(f"scene file {str(path)!r} does not exist")
+    try:
+        spec = yaml.safe_load(path.read_text())
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path}: not valid YAML ({error})".replace("\n", " ")) from None
+    if not isinstance(spec, Mapping):
+        raise ValueError(f"{path}: a scene file must hold a mapping of keys")
+    return Scene(spec)
