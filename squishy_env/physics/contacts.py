@@ -77,8 +77,13 @@ def point_in_polygon(px: float, py: float, loop: np.ndarray, n: int) -> bool:
     for i in range(n):
         xi, yi = loop[i, 0], loop[i, 1]
         xj, yj = loop[j, 0], loop[j, 1]
-        if (yi > py) != (yj > py) and px < (xj - xi) * (py - yi) / (yj - yi) + xi:
-            inside = not inside
+        if (yi > py) != (yj > py):
+            # Interpolate from the lower end, so that an edge shared by two polygons
+            # (walked in opposite directions) gives both the same crossing, bit for bit.
+            if yi > yj:
+                xi, yi, xj, yj = xj, yj, xi, yi
+            if px < xi + (py - yi) * (xj - xi) / (yj - yi):
+                inside = not inside
         j = i
     return inside
 
@@ -110,9 +115,20 @@ def closest_edge(px: float, py: float, loop: np.ndarray, n: int):
 
 
 @njit(cache=True)
+def relative_normal_velocity(v, p, i, j, t, nx, ny) -> float:
+    """(v_p - (1 - t) v_i - t v_j) . n, m/s; negative while the point approaches."""
+    vrel_x, vrel_y = v[p, 0], v[p, 1]
+    if i >= 0:
+        vrel_x -= (1.0 - t) * v[i, 0] + t * v[j, 0]
+        vrel_y -= (1.0 - t) * v[i, 1] + t * v[j, 1]
+    return vrel_x * nx + vrel_y * ny
+
+
+@njit(cache=True)
 def resolve_contact(
     x: np.ndarray,
     v: np.ndarray,
+    v_start: np.ndarray,
     m: Model,
     p: int,
     i: int,
@@ -125,7 +141,10 @@ def resolve_contact(
 ) -> tuple[float, float]:
     """Push point p out along n and edge (i, j) in, then apply the normal impulse.
 
-    i = j = -1 means a static edge. Returns (normal impulse N s, inverse mass 1/kg).
+    i = j = -1 means a static edge. The bounce is restitution times the approach speed
+    at the start of the substep (`v_start`), as in Box2D: the speed the substep's own
+    forces added is not an impact, so a resting contact carrying a heavy load does not
+    bounce. Returns (normal impulse N s, inverse mass 1/kg).
     """
     wp = m.point_inverse_masses[p]
     wi = m.point_inverse_masses[i] * (1.0 - t) ** 2 if i >= 0 else 0.0
@@ -135,9 +154,8 @@ def resolve_contact(
         return 0.0, 0.0
     # Positional correction: the constraint moves by lam * weight = depth.
     lam = (depth + CONTACT_SKIN) / weight
-    x[p, 0] += m.point_inverse_masses[p] * lam * nx
-    x[p, 1] += m.point_inverse_masses[p] * lam * ny
-    vrel_x, vrel_y = v[p, 0], v[p, 1]
+    x[p, 0] += wp * lam * nx
+    x[p, 1] += wp * lam * ny
     if i >= 0:
         scale_i = m.point_inverse_masses[i] * (1.0 - t) * lam
         scale_j = m.point_inverse_masses[j] * t * lam
@@ -145,13 +163,12 @@ def resolve_contact(
         x[i, 1] -= scale_i * ny
         x[j, 0] -= scale_j * nx
         x[j, 1] -= scale_j * ny
-        vrel_x -= (1.0 - t) * v[i, 0] + t * v[j, 0]
-        vrel_y -= (1.0 - t) * v[i, 1] + t * v[j, 1]
-    approach = vrel_x * nx + vrel_y * ny
+    approach = relative_normal_velocity(v, p, i, j, t, nx, ny)
     if approach >= 0.0:
         return 0.0, weight
-    bounce = restitution if -approach > m.restitution_threshold else 0.0
-    impulse = -(1.0 + bounce) * approach / weight
+    impact = -relative_normal_velocity(v_start, p, i, j, t, nx, ny)
+    bounce = restitution * impact if impact > m.restitution_threshold else 0.0
+    impulse = (bounce - approach) / weight
     apply_impulse(v, m, p, i, j, t, impulse * nx, impulse * ny)
     return impulse, weight
 
@@ -228,15 +245,18 @@ def boxes_overlap(boxes: np.ndarray, a: int, b: int) -> bool:
 
 
 @njit(cache=True)
-def collide_static(x, v, m: Model, ints, floats, count: int) -> int:
-    """Every outline point against every static collider whose box holds it."""
+def collide_static(x, v, v_start, m: Model, vertices, boxes, ints, floats, count: int) -> int:
+    """Every outline point against every static collider whose box holds it.
+
+    vertices (V, 2) and boxes (C, 4) are this world's placement of the colliders.
+    """
     for body in range(m.body_outline_ranges.shape[0]):
         for k in range(m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]):
             p = m.outline_points[k]
             for c in range(m.static_ranges.shape[0]):
-                if not in_box(x[p, 0], x[p, 1], m.static_boxes, c):
+                if not in_box(x[p, 0], x[p, 1], boxes, c):
                     continue
-                loop = m.static_vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
+                loop = vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
                 n = loop.shape[0]
                 if not point_in_polygon(x[p, 0], x[p, 1], loop, n):
                     continue
@@ -245,7 +265,9 @@ def collide_static(x, v, m: Model, ints, floats, count: int) -> int:
                     continue
                 restitution = max(m.body_restitution[body], m.static_restitution[c])
                 friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
-                impulse, weight = resolve_contact(x, v, m, p, -1, -1, t, nx, ny, depth, restitution)
+                impulse, weight = resolve_contact(
+                    x, v, v_start, m, p, -1, -1, t, nx, ny, depth, restitution
+                )
                 count = record_contact(
                     ints, floats, count, p, -1, -1, t, nx, ny, impulse, friction, weight, depth
                 )
@@ -253,7 +275,7 @@ def collide_static(x, v, m: Model, ints, floats, count: int) -> int:
 
 
 @njit(cache=True)
-def collide_bodies(x, v, m: Model, loop, boxes, ints, floats, count: int) -> int:
+def collide_bodies(x, v, v_start, m: Model, loop, boxes, ints, floats, count: int) -> int:
     """Every outline point of one body against the outline of every other body
     whose box holds it, both ways round for each pair."""
     num_bodies = m.body_outline_ranges.shape[0]
@@ -277,7 +299,9 @@ def collide_bodies(x, v, m: Model, loop, boxes, ints, floats, count: int) -> int
                 j = m.outline_points[t_start + (edge + 1) % n]
                 restitution = max(m.body_restitution[body], m.body_restitution[target])
                 friction = np.sqrt(m.body_friction[body] * m.body_friction[target])
-                impulse, weight = resolve_contact(x, v, m, p, i, j, t, nx, ny, depth, restitution)
+                impulse, weight = resolve_contact(
+                    x, v, v_start, m, p, i, j, t, nx, ny, depth, restitution
+                )
                 count = record_contact(
                     ints, floats, count, p, i, j, t, nx, ny, impulse, friction, weight, depth
                 )
@@ -299,25 +323,25 @@ def apply_friction(v, m: Model, ints, floats, count: int) -> None:
         cap = floats[c, C_FRICTION] * floats[c, C_IMPULSE]
         if weight == 0.0 or cap == 0.0:
             continue
-        vrel_x, vrel_y = v[p, 0], v[p, 1]
-        if i >= 0:
-            vrel_x -= (1.0 - t) * v[i, 0] + t * v[j, 0]
-            vrel_y -= (1.0 - t) * v[i, 1] + t * v[j, 1]
-        slide = -vrel_x * ny + vrel_y * nx  # along the tangent (-ny, nx)
+        slide = relative_normal_velocity(v, p, i, j, t, -ny, nx)  # along the tangent
         tangent_impulse = min(cap, max(-cap, -slide / weight))
         apply_impulse(v, m, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
 
 
 @njit(cache=True)
-def resolve_contacts(program, x, v, m: Model, loop, boxes, ints, floats) -> int:
+def resolve_contacts(
+    program, x, v, v_start, m: Model, static_vertices, static_boxes, loop, body_boxes, ints, floats
+) -> int:
     """Run the contact stages listed in `program` for one world; returns the number
-    of contacts recorded."""
+    of contacts recorded. `v_start` (P, 2) holds the velocities at the substep's start."""
     count = 0
     for stage in program:
         if stage == BODY_CONTACTS:
-            count = collide_bodies(x, v, m, loop, boxes, ints, floats, count)
+            count = collide_bodies(x, v, v_start, m, loop, body_boxes, ints, floats, count)
         elif stage == STATIC_CONTACTS:
-            count = collide_static(x, v, m, ints, floats, count)
+            count = collide_static(
+                x, v, v_start, m, static_vertices, static_boxes, ints, floats, count
+            )
         elif stage == FRICTION:
             apply_friction(v, m, ints, floats, count)
     return count

@@ -73,6 +73,17 @@ def outline_area(x: np.ndarray, m: Model, body: int) -> float:
 
 
 @njit(cache=True)
+def outline_areas(positions: np.ndarray, m: Model) -> np.ndarray:
+    """Signed outline area of every body in every world, m^2, (worlds, B); a body
+    turned inside out has a negative area."""
+    areas = np.empty((positions.shape[0], m.body_outline_ranges.shape[0]))
+    for w in range(positions.shape[0]):
+        for body in range(m.body_outline_ranges.shape[0]):
+            areas[w, body] = outline_area(positions[w], m, body)
+    return areas
+
+
+@njit(cache=True)
 def add_pressure_forces(x: np.ndarray, f: np.ndarray, m: Model) -> None:
     """Ideal gas inside a closed outline: pressure nRT / A pushes each edge outward.
 

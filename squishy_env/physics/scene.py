@@ -126,22 +126,33 @@ def _segments_cross(p1, p2, q1, q2) -> bool:
 
 
 def _polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """True if the interiors of two simple polygons intersect (touching is fine)."""
+    """True if the interiors of two simple counter-clockwise polygons intersect
+    (touching along edges or at vertices is fine)."""
     for i in range(len(a)):
         for j in range(len(b)):
             if _segments_cross(a[i], a[(i + 1) % len(a)], b[j], b[(j + 1) % len(b)]):
                 return True
-    # No crossing edges: one may still lie wholly inside the other.
-    inside_b = point_in_polygon(*_interior_point(a), b, len(b))
-    return inside_b or point_in_polygon(*_interior_point(b), a, len(a))
+    # No edges cross: the interiors meet only if some point just inside one polygon,
+    # next to its boundary, lies inside the other (this covers nesting, identical
+    # polygons and polygons that share part of an edge).
+    return any(point_in_polygon(*p, b, len(b)) for p in _points_just_inside(a)) or any(
+        point_in_polygon(*p, a, len(a)) for p in _points_just_inside(b)
+    )
 
 
-def _interior_point(loop: np.ndarray) -> np.ndarray:
-    """A point just inside a counter-clockwise loop, next to its first edge's middle."""
-    mid = 0.5 * (loop[0] + loop[1])
-    edge = loop[1] - loop[0]
-    inward = np.array([-edge[1], edge[0]]) / np.linalg.norm(edge)
-    return mid + 1e-7 * np.ptp(loop, axis=0).max() * inward
+def _points_just_inside(loop: np.ndarray) -> np.ndarray:
+    """Points a hair inside a counter-clockwise loop: by each edge's middle and each
+    vertex, (2k, 2)."""
+    edges = np.roll(loop, -1, axis=0) - loop
+    inward = np.stack([-edges[:, 1], edges[:, 0]], axis=1)
+    inward /= np.linalg.norm(inward, axis=1, keepdims=True)
+    hair = 1e-6 * np.ptp(loop, axis=0).max()
+    by_edges = loop + 0.5 * edges + hair * inward
+    # At a vertex, step into the corner along the sum of its two edges' inward normals.
+    corner = inward + np.roll(inward, 1, axis=0)
+    corner /= np.maximum(np.linalg.norm(corner, axis=1, keepdims=True), 1e-300)
+    by_vertices = loop + hair * corner
+    return np.vstack([by_edges, by_vertices])
 
 
 # --- bodies and colliders --------------------------------------------------------
@@ -168,7 +179,7 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
     if not isinstance(spec, Mapping):
         raise ValueError(f"{where}: must be a mapping, got {type(spec).__name__}")
     builder = spec.get("builder")
-    if builder not in _BUILDER_KEYS:
+    if not isinstance(builder, str) or builder not in _BUILDER_KEYS:
         allowed = sorted(_BUILDER_KEYS)
         raise ValueError(f"{where}.builder: must be one of {allowed}, got {builder!r}")
     _check_keys(where, spec, _COMMON_BODY_KEYS | _BUILDER_KEYS[builder])
@@ -273,7 +284,7 @@ class Scene:
         self.dt = _number("dt", spec.get("dt", 1.0 / 60.0), low=0.0, low_open=True)
         self.substeps = _integer("substeps", spec.get("substeps", 8), low=1)
         self.integrator = spec.get("integrator", "semi_implicit_euler")
-        if self.integrator not in INTEGRATORS:
+        if not isinstance(self.integrator, str) or self.integrator not in INTEGRATORS:
             raise ValueError(
                 f"integrator: unknown integrator {self.integrator!r}; "
                 f"valid integrators: {sorted(INTEGRATORS)}"

@@ -39,9 +39,10 @@ class Programs(NamedTuple):
 
 
 @njit(cache=True)
-def advance_world(w, programs, substeps, h, x, v, control, m, forces, scratch, cb) -> None:
+def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     """Advance world `w` by `substeps` substeps of `h` seconds."""
     for _ in range(substeps):
+        work.substep_start_velocities[w][:] = v[w]
         integrate(
             programs.integrator,
             programs.forces,
@@ -49,33 +50,58 @@ def advance_world(w, programs, substeps, h, x, v, control, m, forces, scratch, c
             v[w],
             control[w],
             m,
-            forces[w],
-            scratch[w],
+            work.forces[w],
+            work.scratch[w],
             h,
         )
-        cb.counts[w] = resolve_contacts(
+        work.contact_counts[w] = resolve_contacts(
             programs.contacts,
             x[w],
             v[w],
+            work.substep_start_velocities[w],
             m,
-            cb.loops[w],
-            cb.body_boxes[w],
-            cb.ints[w],
-            cb.floats[w],
+            work.static_vertices[w],
+            work.static_boxes[w],
+            work.loops[w],
+            work.body_boxes[w],
+            work.contact_ints[w],
+            work.contact_floats[w],
         )
 
 
 @njit(cache=True)
-def advance_serial(programs, substeps, h, x, v, control, m, forces, scratch, cb) -> None:
+def advance_serial(programs, substeps, h, x, v, control, m, work) -> None:
     for w in range(x.shape[0]):
-        advance_world(w, programs, substeps, h, x, v, control, m, forces, scratch, cb)
+        advance_world(w, programs, substeps, h, x, v, control, m, work)
 
 
 @njit(cache=True, parallel=True)
-def advance_parallel(programs, substeps, h, x, v, control, m, forces, scratch, cb) -> None:
+def advance_parallel(programs, substeps, h, x, v, control, m, work) -> None:
     # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
     for w in prange(x.shape[0]):
-        advance_world(w, programs, substeps, h, x, v, control, m, forces, scratch, cb)
+        advance_world(w, programs, substeps, h, x, v, control, m, work)
+
+
+class Workspace(NamedTuple):
+    """Per-world arrays the step reads and writes besides the state."""
+
+    forces: np.ndarray
+    """N, (worlds, points, 2): the force buffer."""
+    scratch: np.ndarray
+    """(worlds, SCRATCH_SLOTS, points, 2): integrator work space."""
+    substep_start_velocities: np.ndarray
+    """m/s, (worlds, points, 2): velocities before the substep, for restitution."""
+    static_vertices: np.ndarray
+    """m, (worlds, V, 2): each world's placement of the static colliders."""
+    static_boxes: np.ndarray
+    """m, (worlds, C, 4): their bounding boxes."""
+    # The contact stages' arrays, flat here because numba's parallel loop does not
+    # take nested tuples; see `ContactBuffers` for their meaning.
+    loops: np.ndarray
+    body_boxes: np.ndarray
+    contact_ints: np.ndarray
+    contact_floats: np.ndarray
+    contact_counts: np.ndarray
 
 
 class World:
@@ -123,12 +149,43 @@ class World:
         self.stages: tuple[str, ...] = (*force_names, integrator, *contact_names)
         """The stages one substep runs, in order."""
         shape = (num_worlds, model.num_points, 2)
-        self._forces = np.zeros(shape)
-        self._scratch = np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2))
         self._zero_control = np.zeros(shape)
-        self.contacts: ContactBuffers = contact_buffers(model, num_worlds)
-        """The last substep's contacts per world (read-only for callers)."""
+        contacts = contact_buffers(model, num_worlds)
+        self.work = Workspace(
+            forces=np.zeros(shape),
+            scratch=np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
+            substep_start_velocities=np.zeros(shape),
+            static_vertices=np.tile(model.static_vertices, (num_worlds, 1, 1)),
+            static_boxes=np.tile(model.static_boxes, (num_worlds, 1, 1)),
+            loops=contacts.loops,
+            body_boxes=contacts.body_boxes,
+            contact_ints=contacts.ints,
+            contact_floats=contacts.floats,
+            contact_counts=contacts.counts,
+        )
         self._advance = advance_parallel if num_worlds >= PARALLEL_MIN_WORLDS else advance_serial
+
+    @property
+    def contacts(self) -> ContactBuffers:
+        """The last substep's contacts per world (read-only for callers)."""
+        w = self.work
+        return ContactBuffers(
+            w.loops, w.body_boxes, w.contact_ints, w.contact_floats, w.contact_counts
+        )
+
+    def static_polygon(self, world: int, collider: int) -> np.ndarray:
+        """m, (k, 2): collider number `collider` as placed in world `world`."""
+        start, stop = self.model.static_ranges[collider]
+        return self.work.static_vertices[world, start:stop]
+
+    def place_static(self, world: int, collider: int, center: tuple[float, float]) -> None:
+        """Move static collider `collider` of world `world` so that the mean of its
+        vertices is at `center` (m). Its shape is the scene's; only the place changes."""
+        start, stop = self.model.static_ranges[collider]
+        reference = self.model.static_vertices[start:stop]
+        placed = reference - reference.mean(axis=0) + np.asarray(center, dtype=np.float64)
+        self.work.static_vertices[world, start:stop] = placed
+        self.work.static_boxes[world, collider] = (*placed.min(axis=0), *placed.max(axis=0))
 
     @property
     def substep(self) -> float:
@@ -173,7 +230,5 @@ class World:
             state.velocities,
             control,
             self.model,
-            self._forces,
-            self._scratch,
-            self.contacts,
+            self.work,
         )

@@ -1,0 +1,183 @@
+"""`python -m squishy_env.physics` and the package's import footprint, in fresh processes."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from squishy_env.physics import load_scene
+from squishy_env.physics.scene import bundled_scene_path
+from tests.physics import helpers as H
+
+
+def _cli(*args: str, cwd=None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "squishy_env.physics", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
+
+
+@pytest.mark.parametrize("worlds", [1, 3])
+def test_cli_runs_the_default_scene_and_saves_a_consistent_trajectory(tmp_path, worlds):
+    out = tmp_path / "run.npz"
+    result = _cli("default", "--seconds", "1", "--worlds", str(worlds), "--out", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "simulated 1.000 s" in result.stdout
+    assert "squishy" in result.stdout
+    assert str(out) in result.stdout
+
+    world = load_scene("default").build(worlds)
+    steps = round(1.0 / world.dt)
+    points = world.model.num_points
+    with np.load(out) as data:
+        times, positions, velocities = data["times"], data["positions"], data["velocities"]
+        assert times.shape == (steps + 1,)
+        assert positions.shape == (steps + 1, worlds, points, 2)
+        assert velocities.shape == positions.shape
+        np.testing.assert_allclose(np.diff(times), world.dt, rtol=1e-9)
+        assert times[0] == 0.0
+        assert float(data["dt"]) == world.dt
+        np.testing.assert_array_equal(data["body_point_ranges"], world.model.body_point_ranges)
+        assert data["body_point_ranges"][-1, 1] == points
+        np.testing.assert_array_equal(data["outline_points"], world.model.outline_points)
+        np.testing.assert_array_equal(data["spring_points"], world.model.spring_points)
+        np.testing.assert_array_equal(data["point_masses"], world.model.point_masses)
+        assert list(data["body_names"]) == list(world.layout.body_names)
+        assert list(data["static_names"]) == list(world.layout.static_names)
+        assert data["static_ranges"][-1, 1] == data["static_vertices"].shape[0]
+        # The trajectory is the scene's, from its initial state, bit for bit.
+        state = world.initial_state()
+        np.testing.assert_array_equal(positions[0], state.positions)
+        for k in range(1, steps + 1):
+            world.step(state)
+            if k in (1, steps // 2, steps):
+                np.testing.assert_array_equal(positions[k], state.positions)
+                np.testing.assert_array_equal(velocities[k], state.velocities)
+        # The summary's numbers are the saved ones.
+        rim = H.points_of(world, "squishy")
+        lowest = positions[-1][:, rim, 1].min()
+        assert f"{lowest:.3f} m" in result.stdout
+
+
+def test_cli_without_out_prints_a_summary_only(tmp_path):
+    result = _cli("default", "--seconds", "0.5", cwd=tmp_path)
+    assert result.returncode == 0, result.stderr
+    assert "simulated 0.500 s" in result.stdout
+    assert "saved" not in result.stdout
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_cli_runs_a_scene_file(tmp_path):
+    path = tmp_path / "two.yaml"
+    path.write_text(
+        "gravity: [0, -9.81]\n"
+        "arena: {width: 4, height: 3}\n"
+        "bodies:\n"
+        "  - {name: a, builder: rectangle, center: [1, 1], size: [0.5, 0.5]}\n"
+        "  - {name: b, builder: ring_blob, center: [2.5, 1.5], radius: 0.3, points: 8}\n"
+    )
+    result = _cli(str(path), "--seconds", "0.5")
+    assert result.returncode == 0, result.stderr
+    assert "'a'" in result.stdout and "'b'" in result.stdout
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        ("bodies: [{builder: rectangle, center: [0, 0], mass: -1}]\n", r"bodies[0].mass"),
+        ("colour: red\nbodies: [{builder: rectangle, center: [0, 0]}]\n", "'colour'"),
+        ("bodies: [{builder: rectangle, center: [0, 0], size: [1, oops]}]\n", "bodies[0].size[1]"),
+        ("integrator: rk4\nbodies: [{builder: rectangle, center: [0, 0]}]\n", "integrator"),
+        ("bodies: [\n", "not valid YAML"),
+    ],
+    ids=["negative mass", "unknown key", "bad number", "unknown integrator", "bad yaml"],
+)
+def test_cli_bad_scene_exits_2_with_a_one_line_message(tmp_path, text, key):
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    result = _cli(str(path), "--seconds", "0.1")
+    assert result.returncode == 2
+    assert result.stdout == ""
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("error: ")
+    assert key in lines[0]
+    assert "Traceback" not in result.stderr
+
+
+@pytest.mark.parametrize(
+    "args",
+    [
+        ("nowhere",),
+        ("missing.yaml",),
+        ("default", "--seconds", "0"),
+        ("default", "--seconds", "-1"),
+    ],
+)
+def test_cli_other_bad_arguments_exit_2_without_a_traceback(tmp_path, args):
+    result = _cli(*args, cwd=tmp_path)
+    assert result.returncode == 2
+    assert len(result.stderr.strip().splitlines()) == 1
+    assert "Traceback" not in result.stderr
+
+
+def test_bundled_scene_path_points_at_the_shipped_default():
+    assert bundled_scene_path("default").name == "default.yaml"
+    assert bundled_scene_path("default").is_file()
+
+
+def _modules_imported_by(code: str, roots: tuple[str, ...]) -> list[str]:
+    """Top-level packages among `roots` that a fresh interpreter has imported after `code`."""
+    probe = (
+        "import json, sys\n"
+        f"{code}\n"
+        f"print(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}} & set({roots!r}))))\n"
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=300
+    )
+    return json.loads(result.stdout)
+
+
+_USE_PHYSICS = (
+    "import squishy_env.physics\n"
+    "from squishy_env.physics import load_scene\n"
+    "world = load_scene('default').build(1)\n"
+    "world.step(world.initial_state())"
+)
+
+
+def test_importing_the_physics_package_imports_no_render_or_training_stack():
+    heavy = ("pygame", "torch", "stable_baselines3", "tensorboard", "matplotlib")
+    assert _modules_imported_by(_USE_PHYSICS, heavy) == []
+
+
+def test_no_physics_module_imports_gymnasium_or_pygame():
+    # `import squishy_env` registers the env, so gymnasium is loaded with the package;
+    # what must hold is that the simulator's own code depends on neither.
+    import ast
+    from pathlib import Path
+
+    import squishy_env.physics
+
+    folder = Path(squishy_env.physics.__file__).parent
+    offenders = []
+    for path in sorted(folder.glob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = []
+            if isinstance(node, ast.Import):
+                names = [alias.name for alias in node.names]
+            elif isinstance(node, ast.ImportFrom) and node.module:
+                names = [node.module]
+            offenders += [
+                f"{path.name}: {n}" for n in names if n.split(".")[0] in ("gymnasium", "pygame")
+            ]
+    assert len(list(folder.glob("*.py"))) >= 8
+    assert offenders == []
