@@ -252,9 +252,10 @@ def _static(where: str, spec: Mapping, index: int) -> dict:
     }
 
 
-def arena_statics(spec: Mapping) -> list[dict]:
-    """Floor, ceiling and walls of a closed box [0, width] x [0, height], as static
-    collider specs that touch at the corners but do not overlap."""
+def arena_statics(spec: Mapping) -> tuple[tuple[float, float], list[dict]]:
+    """The (width, height) in m of a closed box [0, width] x [0, height], and its
+    floor, ceiling and walls as static collider specs that touch at the corners but
+    do not overlap."""
     _check_keys("arena", spec, _ARENA_KEYS)
     width = _number("arena.width", spec.get("width", 10.0), low=0.0, low_open=True)
     height = _number("arena.height", spec.get("height", 7.5), low=0.0, low_open=True)
@@ -266,7 +267,7 @@ def arena_statics(spec: Mapping) -> list[dict]:
         "left_wall": ([-wall / 2, height / 2], [wall, height]),
         "right_wall": ([width + wall / 2, height / 2], [wall, height]),
     }
-    return [
+    return (width, height), [
         {"name": name, "box": {"center": c, "size": s}, **material}
         for name, (c, s) in boxes.items()
     ]
@@ -302,8 +303,11 @@ class Scene:
         if not isinstance(statics, list):
             raise ValueError("statics: must be a list of static colliders")
         static_specs = [(f"statics[{i}]", s) for i, s in enumerate(statics)]
+        self.arena_size: tuple[float, float] | None = None
+        """(width, height) in m of the scene's arena, if it has one."""
         if "arena" in spec:
-            static_specs += [(f"arena.{s['name']}", s) for s in arena_statics(spec["arena"])]
+            self.arena_size, walls = arena_statics(spec["arena"])
+            static_specs += [(f"arena.{s['name']}", s) for s in walls]
         self.statics = [_static(where, s, i) for i, (where, s) in enumerate(static_specs)]
         for i, a in enumerate(self.statics):
             for b in self.statics[i + 1 :]:
