@@ -1,6 +1,6 @@
 """Headless recordings of SquishyDrop episodes as GIFs (rgb_array frames, Pillow).
 
-python -m agents.video --policy heuristic --episodes 3 --seed 0 --out docs/squishydrop.gif
+    python -m agents.video --policy heuristic|random|runs/NAME --episodes 3 --seed 0 --out x.gif
 """
 
 from __future__ import annotations
@@ -69,21 +69,16 @@ def write_gif(frames: list[np.ndarray], path: str | Path, fps: float, scale: flo
 
 
 def main(argv: list[str] | None = None) -> None:
-    from agents.heuristic import heuristic_actions
+    from agents.policies import load_policy
 
     parser = argparse.ArgumentParser(description="Record SquishyDrop episodes as a GIF.")
-    parser.add_argument("--policy", choices=["heuristic", "random"], default="heuristic")
+    parser.add_argument("--policy", default="heuristic", help="runs/NAME, heuristic or random")
     parser.add_argument("--episodes", type=int, default=3)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", type=Path, default=Path("docs/squishydrop.gif"))
+    parser.add_argument("--out", type=Path, default=Path("episodes.gif"))
     args = parser.parse_args(argv)
-    rng = np.random.default_rng(args.seed)
-    num_points = gym.make("SquishyDrop-v0").unwrapped.task.num_points
-    policies: dict[str, Policy] = {
-        "heuristic": lambda obs: heuristic_actions(obs, num_points)[0],
-        "random": lambda obs: rng.uniform(-1.0, 1.0, 2).astype(np.float32),
-    }
-    frames = record_episodes(policies[args.policy], args.episodes, args.seed)
+    policy = load_policy(args.policy, seed=args.seed)
+    frames = record_episodes(lambda obs: policy(obs[None])[0], args.episodes, args.seed)
     write_gif(frames, args.out, fps=30)
     print(f"wrote {len(frames)} frames to {args.out}")
 

@@ -102,10 +102,11 @@ class SquishyDropEnv(gym.Env):
 
     Each step: `10 * (phi' - phi)`, where phi is minus the distance from the squishy's
     centroid to its resting spot on the pad, in arena diagonals (potential-based
-    shaping), minus a control cost `0.05 * mean(action^2)`. When the squishy settles:
-    on the pad, a landing bonus `10 * max(0, 1 - impact_speed / 6 m/s)`; off the pad,
-    -5. An unstable physics state gives -5. Any one step's reward lies in
-    `[-25.05, 30]`; an episode's return is at most about 20.
+    shaping), minus a control cost `0.05 * mean(action^2)`. At the first touchdown:
+    `-0.5` per m/s of impact speed (capped at 30 m/s). When the squishy settles: on
+    the pad, a landing bonus `10 * max(0, 1 - impact_speed / 6 m/s)`; off the pad, -5.
+    An unstable physics state gives -5. Any one step's reward lies in
+    `[-40.05, 30]`; a gentle landing on the pad returns about 10.
 
     ## Starting State
 

@@ -51,6 +51,10 @@ SHAPING_SCALE = 10.0
 LANDING_BONUS = 10.0
 OFF_PAD_PENALTY = -5.0
 CONTROL_COST = 0.05
+IMPACT_PENALTY = 0.5
+"""Reward per m/s of touchdown speed, paid at the touchdown itself (for credit)."""
+MAX_TOUCHDOWN_SPEED = 30.0
+"""m/s: the impact penalty is capped at this speed, so the reward stays bounded."""
 MAX_REPORTED_STRAIN = 10.0
 """Strain reported for a world whose state is no longer finite."""
 PEG_SIZE = 0.3
@@ -58,7 +62,7 @@ PEG_SIZE = 0.3
 PEG_HEIGHTS = (1.8, 4.2)
 """m: the range of a peg centre's height."""
 REWARD_RANGE = (
-    -(2.0 * SHAPING_SCALE) - CONTROL_COST + OFF_PAD_PENALTY,
+    -2.0 * SHAPING_SCALE - CONTROL_COST + OFF_PAD_PENALTY - IMPACT_PENALTY * MAX_TOUCHDOWN_SPEED,
     2.0 * SHAPING_SCALE + LANDING_BONUS,
 )
 """Bounds of any one step's reward."""
@@ -251,6 +255,8 @@ class DropTask:
         on_pad = self.on_pad()
         bonus = LANDING_BONUS * np.clip(1.0 - self.impact_speed / MAX_IMPACT_SPEED, 0.0, 1.0)
         reward += np.where(settled, np.where(on_pad, bonus, OFF_PAD_PENALTY), 0.0)
+        touchdown_speed = np.minimum(self.impact_speed, MAX_TOUCHDOWN_SPEED)
+        reward -= np.where(first_touch, IMPACT_PENALTY * touchdown_speed, 0.0)
         reward = np.where(unstable, OFF_PAD_PENALTY, reward)
         return reward, settled | unstable, self.infos(settled, unstable)
 

@@ -37,7 +37,7 @@ INFO_KEYS = frozenset(
         "physics_unstable",
     }
 )
-REWARD_RANGE = (-25.05, 30.0)
+REWARD_RANGE = (-40.05, 30.0)
 """Bounds of one step's reward, as documented in SquishyDropEnv's docstring."""
 
 CONFIGS = [

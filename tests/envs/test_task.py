@@ -140,9 +140,10 @@ def test_landing_off_the_pad_is_penalised(make_env):
     assert end["return"] < 0.0
 
 
-def test_reward_is_shaping_minus_control_cost(make_env):
+def test_reward_is_shaping_minus_control_cost_and_impact(make_env):
     """Off the terminal step: 10 (phi' - phi) - 0.05 mean(a^2), phi = -distance from the
-    centroid to its resting spot on the pad in arena diagonals."""
+    centroid to its resting spot on the pad in arena diagonals; at the first touchdown
+    also -0.5 per m/s of impact speed."""
     env = make_env()
     env.reset(seed=2)
     task = env.unwrapped.task
@@ -155,13 +156,18 @@ def test_reward_is_shaping_minus_control_cost(make_env):
 
     assert task.body_size == pytest.approx(1.0)  # the default squishy: radius 0.5 m
     rng = np.random.default_rng(0)
+    touched, touchdowns = False, 0
     for _ in range(100):
         before = phi()
         action = rng.uniform(-1, 1, 2).astype(np.float32)
-        _, reward, terminated, _, _ = env.step(action)
+        _, reward, terminated, _, info = env.step(action)
         assert not terminated
         cost = 0.05 * float(np.mean(action.astype(np.float64) ** 2))
-        assert reward == pytest.approx(10.0 * (phi() - before) - cost, abs=1e-12)
+        impact = 0.5 * info["impact_speed"] if info["touched_down"] and not touched else 0.0
+        touchdowns += impact > 0
+        touched = info["touched_down"]
+        assert reward == pytest.approx(10.0 * (phi() - before) - cost - impact, abs=1e-12)
+    assert touchdowns == 1  # the run covers the touchdown step
 
 
 def test_points_mode_with_equal_forces_is_centroid_mode(make_env):
