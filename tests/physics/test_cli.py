@@ -94,7 +94,7 @@ def test_cli_runs_a_scene_file(tmp_path):
         ("bodies: [{builder: rectangle, center: [0, 0], mass: -1}]\n", r"bodies[0].mass"),
         ("colour: red\nbodies: [{builder: rectangle, center: [0, 0]}]\n", "'colour'"),
         ("bodies: [{builder: rectangle, center: [0, 0], size: [1, oops]}]\n", "bodies[0].size[1]"),
-        ("integrator: rk4\nbodies: [{builder: rectangle, center: [0, 0]}]\n", "integrator"),
+        ("integrator: leapfrog\nbodies: [{builder: rectangle, center: [0, 0]}]\n", "integrator"),
         ("bodies: [\n", "not valid YAML"),
     ],
     ids=["negative mass", "unknown key", "bad number", "unknown integrator", "bad yaml"],

@@ -176,8 +176,8 @@ BAD = [
         id="static in the arena floor",
     ),
     pytest.param(
-        {**_good(), "integrator": "rk4"},
-        r"integrator: unknown integrator 'rk4'; valid integrators: "
+        {**_good(), "integrator": "leapfrog"},
+        r"integrator: unknown integrator 'leapfrog'; valid integrators: "
         + re.escape(str(sorted(INTEGRATORS))),
         id="unknown integrator",
     ),
