@@ -56,8 +56,8 @@ WORLD_ARRAYS = (
     "peak_strain",
     "centroid_velocity",
 )
-"""`get_attr` names of the task's per-world arrays (first axis = world): world i gets
-a copy of entry i."""
+"""`get_attr` names of the task's per-world arrays (`DropTask.pad_x`, `wind` and the
+fields of `DropTask.episodes`; first axis = world): world i gets a copy of entry i."""
 
 ADAPTER_METHODS = ("reset", "step", "close")
 """Vector env methods that `env_method` refuses: calling them behind the adapter's back
@@ -205,7 +205,8 @@ class SquishyDropSB3VecEnv(VecEnv):
             return [self.vector_env._rngs[i] for i in worlds]
         task = self.vector_env.task
         if attr_name in WORLD_ARRAYS:
-            values = getattr(task, attr_name)
+            owner = task.episodes if attr_name in task.episodes._fields else task
+            values = getattr(owner, attr_name)
             return [values[i].copy() for i in worlds]
         if not attr_name.startswith("_"):
             for owner in (self.vector_env, task):

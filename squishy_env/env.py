@@ -63,7 +63,7 @@ def frame_view(task: DropTask, world: int) -> FrameView:
         statics=tuple(task.world.static_polygon(world, c).copy() for c in range(num_statics)),
         static_names=task.world.layout.static_names,
         force=task.action_forces()[world],
-        strain=float(task.peak_strain[world]),
+        strain=float(task.episodes.peak_strain[world]),
     )
 
 

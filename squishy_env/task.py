@@ -11,11 +11,11 @@ import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
+from numba import njit
 
-from squishy_env.physics.forces import outline_areas
 from squishy_env.physics.scene import Scene, load_scene
 
 ACTION_MODES = ("centroid", "points")
@@ -163,15 +163,32 @@ class DropTask:
         self.obs_dim = 2 * self.num_points + (
             0 if config.obs_mode == "positions" else 2 * self.num_points + 2
         )
+        outline_start, outline_stop = model.body_outline_ranges[0]
+        self.squishy = Squishy(
+            start=int(start),
+            stop=int(stop),
+            outline=model.outline_points[outline_start:outline_stop].copy(),
+            spring_points=self.spring_points,
+            spring_rest_lengths=self.spring_rest_lengths,
+            rest_height=PAD_HEIGHT + self.body_size / 2,
+            arena_diagonal=float(np.linalg.norm(self.arena)),
+        )
         self.control = np.zeros((num_worlds, model.num_points, 2))
         self.pad_x = np.zeros(num_worlds)
         self.wind = np.zeros(num_worlds)
-        self.potential = np.zeros(num_worlds)
-        self.touched_down = np.zeros(num_worlds, dtype=bool)
-        self.impact_speed = np.zeros(num_worlds)
-        self.settled_steps = np.zeros(num_worlds, dtype=np.int64)
-        self.peak_strain = np.zeros(num_worlds)
-        self.centroid_velocity = np.zeros((num_worlds, 2))
+        self.episodes = Episodes(
+            reward=np.zeros(num_worlds),
+            settled=np.zeros(num_worlds, dtype=np.bool_),
+            unstable=np.zeros(num_worlds, dtype=np.bool_),
+            touched_down=np.zeros(num_worlds, dtype=np.bool_),
+            impact_speed=np.zeros(num_worlds),
+            settled_steps=np.zeros(num_worlds, dtype=np.int64),
+            peak_strain=np.zeros(num_worlds),
+            potential=np.zeros(num_worlds),
+            centroid_velocity=np.zeros((num_worlds, 2)),
+            centroid=np.zeros((num_worlds, 2)),
+        )
+        self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
 
     # --- reset ---------------------------------------------------------------------
 
@@ -204,12 +221,8 @@ class DropTask:
                 self.world.place_static(w, index, position)
             self.pad_x[w] = pad_x
             self.wind[w] = wind
-        self.touched_down[mask] = False
-        self.impact_speed[mask] = 0.0
-        self.settled_steps[mask] = 0
-        self.peak_strain[mask] = 0.0
-        self.centroid_velocity[mask] = self.state.velocities[mask][:, self.points].mean(axis=1)
-        self.potential[mask] = self._potential()[mask]
+        start_episodes(self.state.positions, self.state.velocities, mask, self.squishy,
+                       self.pad_x, self.episodes)  # fmt: skip
 
     def _peg_position(self, rng: np.random.Generator) -> tuple[float, float]:
         return (
@@ -220,77 +233,43 @@ class DropTask:
     # --- step ----------------------------------------------------------------------
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """Apply `actions` (N, action_dim), clipped to [-1, 1], and advance one step.
+        """Apply `actions` (N, action_dim), clipped to [-1, 1], and advance one step:
+        forces from the actions -> physics -> judge the step (`judge_step`).
 
         Returns reward (N,) float64, terminated (N,) bool, and the info arrays (N,).
         """
         actions = np.clip(actions, -1.0, 1.0)
         per_point = self.max_force / self.num_points
-        forces = self.control[:, self.points]
-        if self.config.action_mode == "centroid":
-            forces[:] = actions[:, None, :] * per_point
-        else:
-            forces[:] = actions.reshape(self.num_worlds, self.num_points, 2) * per_point
-        forces[:, :, 0] += (self.wind / self.num_points)[:, None]
+        forces = actions.reshape(self.num_worlds, -1, 2) * per_point  # (N, 1 or n, 2)
         self.control[:, self.points] = forces
-        previous_velocity = self.centroid_velocity.copy()
+        self.control[:, self.points, 0] += (self.wind / self.num_points)[:, None]
         self.world.step(self.state, self.control)
+        judge_step(self.state.positions, self.state.velocities, actions, self.squishy,
+                   self.pad_x, self.episodes)  # fmt: skip
+        e = self.episodes
+        return e.reward.copy(), e.settled | e.unstable, self.infos()
 
-        unstable = ~self.state.finite_worlds() | self._inverted()
-        positions = self.state.positions[:, self.points]
-        self.centroid_velocity = self.state.velocities[:, self.points].mean(axis=1)
-        touching = self._touching(positions)
-        first_touch = touching & ~self.touched_down
-        self.impact_speed[first_touch] = np.linalg.norm(previous_velocity[first_touch], axis=1)
-        self.touched_down |= touching
-        resting = touching & (np.linalg.norm(self.centroid_velocity, axis=1) < SETTLE_SPEED)
-        self.settled_steps = np.where(resting, self.settled_steps + 1, 0)
-        settled = self.settled_steps >= SETTLE_STEPS
-        self.peak_strain = np.maximum(self.peak_strain, self._strain(positions))
-
-        potential = self._potential()
-        reward = SHAPING_SCALE * (potential - self.potential)
-        reward -= CONTROL_COST * np.mean(actions**2, axis=1)
-        self.potential = potential
-        on_pad = self.on_pad()
-        bonus = LANDING_BONUS * np.clip(1.0 - self.impact_speed / MAX_IMPACT_SPEED, 0.0, 1.0)
-        reward += np.where(settled, np.where(on_pad, bonus, OFF_PAD_PENALTY), 0.0)
-        touchdown_speed = np.minimum(self.impact_speed, MAX_TOUCHDOWN_SPEED)
-        reward -= np.where(first_touch, IMPACT_PENALTY * touchdown_speed, 0.0)
-        reward = np.where(unstable, OFF_PAD_PENALTY, reward)
-        return reward, settled | unstable, self.infos(settled, unstable)
-
-    def infos(self, settled: np.ndarray, unstable: np.ndarray) -> dict[str, np.ndarray]:
+    def infos(self) -> dict[str, np.ndarray]:
         """Per-world figures of the episode so far, (N,) each."""
+        e = self.episodes
         return {
-            "is_success": self.success(settled) & ~unstable,
-            "landing_error": np.nan_to_num(self.landing_error(), nan=self.arena[0]),
-            "impact_speed": self.impact_speed.copy(),
-            "touched_down": self.touched_down.copy(),
-            "peak_strain": self.peak_strain.copy(),
-            "physics_unstable": unstable,
+            "is_success": self.success(),
+            "landing_error": self.landing_error(),
+            "impact_speed": e.impact_speed.copy(),
+            "touched_down": e.touched_down.copy(),
+            "peak_strain": e.peak_strain.copy(),
+            "physics_unstable": e.unstable.copy(),
+            "max_penetration": self.world.penetration.copy(),
         }
 
     # --- observation and figures ---------------------------------------------------
 
     def observe(self) -> np.ndarray:
         """Float32 (N, obs_dim), every entry in [-1, 1] (non-finite entries become 0)."""
-        positions = self.state.positions[:, self.points] / self.arena * 2.0 - 1.0
-        parts = [positions.reshape(self.num_worlds, -1)]
-        if self.config.obs_mode == "full":
-            velocities = self.state.velocities[:, self.points] / VELOCITY_SCALE
-            pad = np.stack(
-                [
-                    self.pad_x / self.arena[0] * 2.0 - 1.0,
-                    np.full(self.num_worlds, PAD_WIDTH / self.arena[0]),
-                ],
-                axis=1,
-            )
-            parts += [velocities.reshape(self.num_worlds, -1), pad]
-        obs = np.concatenate(parts, axis=1)
-        return np.clip(np.nan_to_num(obs, nan=0.0, posinf=1.0, neginf=-1.0), -1.0, 1.0).astype(
-            np.float32
-        )
+        write_observations(self.state.positions, self.state.velocities, self.squishy,
+                           self.pad_x, self.arena, self.config.obs_mode == "full",
+                           self._observations)  # fmt: skip
+        return self._observations.copy()
 
     def action_forces(self) -> np.ndarray:
         """(N, 2): the last action's net force on the squishy, as a fraction of the full
@@ -299,45 +278,200 @@ class DropTask:
         total[:, 0] -= self.wind
         return total / self.max_force
 
-    def centroids(self) -> np.ndarray:
-        """m, (N, 2)."""
-        return self.state.positions[:, self.points].mean(axis=1)
-
     def on_pad(self) -> np.ndarray:
         """(N,) bool: the centroid is over the pad."""
-        return np.abs(self.centroids()[:, 0] - self.pad_x) <= PAD_WIDTH / 2
+        return self.landing_error() <= PAD_WIDTH / 2
 
     def landing_error(self) -> np.ndarray:
-        """m, (N,): horizontal distance of the centroid from the pad's centre."""
-        return np.abs(self.centroids()[:, 0] - self.pad_x)
+        """m, (N,): horizontal distance of the centroid (its last finite place) from the
+        pad's centre."""
+        return np.abs(self.episodes.centroid[:, 0] - self.pad_x)
 
-    def success(self, settled: np.ndarray) -> np.ndarray:
-        return settled & self.on_pad() & (self.impact_speed <= SAFE_IMPACT_SPEED)
+    def success(self) -> np.ndarray:
+        """(N,) bool: settled this step on the pad after a gentle touchdown."""
+        e = self.episodes
+        gentle = e.impact_speed <= SAFE_IMPACT_SPEED
+        return e.settled & ~e.unstable & self.on_pad() & gentle
 
-    def _potential(self) -> np.ndarray:
-        """Minus the distance from the centroid to its resting spot on the pad, in
-        arena diagonals: shaping by its difference leaves the optimal policy alone."""
-        target = np.stack(
-            [self.pad_x, np.full(self.num_worlds, PAD_HEIGHT + self.body_size / 2)], axis=1
+
+# --- the compiled judge of a step ---------------------------------------------------
+
+
+class Squishy(NamedTuple):
+    """Where the squishy is in the model, for the compiled task kernels."""
+
+    start: int
+    """First point index of the squishy."""
+    stop: int
+    """One past its last point index."""
+    outline: np.ndarray
+    """Point indices of its boundary loop, counter-clockwise, (k,) int64."""
+    spring_points: np.ndarray
+    """Its springs' point indices, (s, 2) int64."""
+    spring_rest_lengths: np.ndarray
+    """m, (s,)."""
+    rest_height: float
+    """m: centroid height when resting on the pad."""
+    arena_diagonal: float
+    """m."""
+
+
+class Episodes(NamedTuple):
+    """Per-world episode state and the last step's verdict, (N,) arrays."""
+
+    reward: np.ndarray
+    settled: np.ndarray
+    """At rest on the ground for SETTLE_STEPS steps."""
+    unstable: np.ndarray
+    """The physics state is non-finite or the squishy is inside out."""
+    touched_down: np.ndarray
+    impact_speed: np.ndarray
+    """m/s: the centroid's speed just before the first touchdown."""
+    settled_steps: np.ndarray
+    peak_strain: np.ndarray
+    """Largest relative spring stretch of the episode."""
+    potential: np.ndarray
+    """The shaping potential phi of the current state."""
+    centroid_velocity: np.ndarray
+    """m/s, (N, 2)."""
+    centroid: np.ndarray
+    """m, (N, 2)."""
+
+
+@njit(cache=True)
+def measure(positions, velocities, w, squishy: Squishy, pad_x):
+    """(centroid x, y, velocity x, y, touching, strain, inverted, finite) of world w."""
+    cx = cy = vx = vy = 0.0
+    finite = True
+    for p in range(positions.shape[1]):
+        for d in range(2):
+            finite &= np.isfinite(positions[w, p, d]) and np.isfinite(velocities[w, p, d])
+    touching = False
+    for p in range(squishy.start, squishy.stop):
+        x, y = positions[w, p, 0], positions[w, p, 1]
+        cx += x
+        cy += y
+        vx += velocities[w, p, 0]
+        vy += velocities[w, p, 1]
+        ground = PAD_HEIGHT if abs(x - pad_x) <= PAD_WIDTH / 2 else 0.0
+        touching |= y - ground <= TOUCH_TOLERANCE
+    n = squishy.stop - squishy.start
+    strain = 0.0
+    for s in range(squishy.spring_points.shape[0]):
+        a, b = squishy.spring_points[s, 0], squishy.spring_points[s, 1]
+        dx = positions[w, b, 0] - positions[w, a, 0]
+        dy = positions[w, b, 1] - positions[w, a, 1]
+        strain = max(strain, abs(np.sqrt(dx * dx + dy * dy) / squishy.spring_rest_lengths[s] - 1))
+    twice_area = 0.0
+    k = squishy.outline.shape[0]
+    for i in range(k):
+        a, b = squishy.outline[i], squishy.outline[(i + 1) % k]
+        twice_area += (
+            positions[w, a, 0] * positions[w, b, 1] - positions[w, b, 0] * positions[w, a, 1]
         )
-        distance = np.linalg.norm(np.nan_to_num(self.centroids()) - target, axis=1)
-        return -np.minimum(distance / np.linalg.norm(self.arena), 1.0)
+    if not finite:
+        strain = MAX_REPORTED_STRAIN
+    return cx / n, cy / n, vx / n, vy / n, touching, strain, twice_area <= 0.0, finite
 
-    def _touching(self, positions: np.ndarray) -> np.ndarray:
-        over_pad = np.abs(positions[:, :, 0] - self.pad_x[:, None]) <= PAD_WIDTH / 2
-        ground = np.where(over_pad, PAD_HEIGHT, 0.0)
-        return (positions[:, :, 1] - ground <= TOUCH_TOLERANCE).any(axis=1)
 
-    def _strain(self, positions: np.ndarray) -> np.ndarray:
-        offset = self.points.start
-        a = positions[:, self.spring_points[:, 0] - offset]
-        b = positions[:, self.spring_points[:, 1] - offset]
-        lengths = np.linalg.norm(b - a, axis=2)
-        strain = np.abs(lengths / self.spring_rest_lengths - 1.0).max(axis=1)
-        return np.nan_to_num(strain, nan=MAX_REPORTED_STRAIN, posinf=MAX_REPORTED_STRAIN)
+@njit(cache=True)
+def potential(cx: float, cy: float, pad_x: float, squishy: Squishy) -> float:
+    """Minus the distance from the centroid to its resting spot on the pad, in arena
+    diagonals: shaping by its difference leaves the optimal policy alone."""
+    distance = np.sqrt((cx - pad_x) ** 2 + (cy - squishy.rest_height) ** 2)
+    return -min(distance / squishy.arena_diagonal, 1.0)
 
-    def _inverted(self) -> np.ndarray:
-        return outline_areas(self.state.positions, self.world.model)[:, 0] <= 0.0
+
+@njit(cache=True)
+def start_episodes(positions, velocities, mask, squishy: Squishy, pad_x, e: Episodes) -> None:
+    """Fresh episode state for the worlds where `mask` is True."""
+    for w in range(positions.shape[0]):
+        if not mask[w]:
+            continue
+        cx, cy, vx, vy, _, _, _, _ = measure(positions, velocities, w, squishy, pad_x[w])
+        e.touched_down[w] = e.settled[w] = e.unstable[w] = False
+        e.impact_speed[w] = e.peak_strain[w] = e.reward[w] = 0.0
+        e.settled_steps[w] = 0
+        e.centroid[w, 0], e.centroid[w, 1] = cx, cy
+        e.centroid_velocity[w, 0], e.centroid_velocity[w, 1] = vx, vy
+        e.potential[w] = potential(cx, cy, pad_x[w], squishy)
+
+
+@njit(cache=True)
+def judge_step(positions, velocities, actions, squishy: Squishy, pad_x, e: Episodes) -> None:
+    """After the physics step: update every world's episode state and write its reward.
+
+    The reward, in one place: 10 (phi' - phi) - 0.05 mean(a^2); at the first touchdown
+    -0.5 per m/s of impact speed; on settling +10 max(0, 1 - impact / 6 m/s) on the pad
+    or -5 off it; -5 instead of all that when the physics is unstable.
+    """
+    for w in range(positions.shape[0]):
+        cx, cy, vx, vy, touching, strain, inverted, finite = measure(
+            positions, velocities, w, squishy, pad_x[w]
+        )
+        e.unstable[w] = inverted or not finite
+        if e.unstable[w]:
+            e.reward[w] = OFF_PAD_PENALTY
+            e.settled[w] = False
+            e.peak_strain[w] = max(e.peak_strain[w], strain)
+            continue
+        first_touch = touching and not e.touched_down[w]
+        if first_touch:
+            e.impact_speed[w] = np.sqrt(
+                e.centroid_velocity[w, 0] ** 2 + e.centroid_velocity[w, 1] ** 2
+            )
+            e.touched_down[w] = True
+        resting = touching and np.sqrt(vx * vx + vy * vy) < SETTLE_SPEED
+        e.settled_steps[w] = e.settled_steps[w] + 1 if resting else 0
+        e.settled[w] = e.settled_steps[w] >= SETTLE_STEPS
+        e.peak_strain[w] = max(e.peak_strain[w], strain)
+        e.centroid[w, 0], e.centroid[w, 1] = cx, cy
+        e.centroid_velocity[w, 0], e.centroid_velocity[w, 1] = vx, vy
+
+        phi = potential(cx, cy, pad_x[w], squishy)
+        reward = SHAPING_SCALE * (phi - e.potential[w])
+        e.potential[w] = phi
+        effort = 0.0
+        for a in range(actions.shape[1]):
+            effort += actions[w, a] ** 2
+        reward -= CONTROL_COST * effort / actions.shape[1]
+        if first_touch:
+            reward -= IMPACT_PENALTY * min(e.impact_speed[w], MAX_TOUCHDOWN_SPEED)
+        if e.settled[w]:
+            if abs(cx - pad_x[w]) <= PAD_WIDTH / 2:
+                reward += LANDING_BONUS * min(
+                    max(1.0 - e.impact_speed[w] / MAX_IMPACT_SPEED, 0.0), 1.0
+                )
+            else:
+                reward += OFF_PAD_PENALTY
+        e.reward[w] = reward
+
+
+@njit(cache=True)
+def write_observations(positions, velocities, squishy: Squishy, pad_x, arena, full, out) -> None:
+    """The observation of every world into `out` (N, obs_dim) float32: positions scaled
+    to [-1, 1] over the arena, then (if `full`) velocities / VELOCITY_SCALE and the pad's
+    x and width; clipped to [-1, 1], non-finite values as 0 (or +-1 for infinities)."""
+    for w in range(positions.shape[0]):
+        k = 0
+        for p in range(squishy.start, squishy.stop):
+            for d in range(2):
+                out[w, k] = _bounded(positions[w, p, d] / arena[d] * 2.0 - 1.0)
+                k += 1
+        if full:
+            for p in range(squishy.start, squishy.stop):
+                for d in range(2):
+                    out[w, k] = _bounded(velocities[w, p, d] / VELOCITY_SCALE)
+                    k += 1
+            out[w, k] = _bounded(pad_x[w] / arena[0] * 2.0 - 1.0)
+            out[w, k + 1] = PAD_WIDTH / arena[0]
+
+
+@njit(cache=True)
+def _bounded(value: float) -> float:
+    if np.isnan(value):
+        return 0.0
+    return min(1.0, max(-1.0, value))
 
 
 def _is_number(value: Any) -> bool:

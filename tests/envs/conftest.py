@@ -35,6 +35,7 @@ INFO_KEYS = frozenset(
         "touched_down",
         "peak_strain",
         "physics_unstable",
+        "max_penetration",
     }
 )
 REWARD_RANGE = (-40.05, 30.0)

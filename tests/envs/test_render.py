@@ -57,7 +57,7 @@ def test_squishy_is_drawn_at_its_centroid_and_moves_with_it(make_env):
     frames, pixels = {}, {}
     for spawn_x in (2.0, 8.0):
         env.reset(seed=0, options={"spawn_x": spawn_x})
-        assert env.unwrapped.task.peak_strain[0] == 0.0
+        assert env.unwrapped.task.episodes.peak_strain[0] == 0.0
         frames[spawn_x] = env.render()
         pixels[spawn_x] = _squishy_pixel(env)
     assert body_colour(0.0) == BODY
@@ -87,12 +87,12 @@ def test_strained_squishy_is_drawn_in_its_strain_colour(make_env):
     env.reset(seed=0, options={"spawn_x": 5.0, "pad_x": 2.0, "spawn_velocity": (0.0, 0.0)})
     task = env.unwrapped.task
     action = np.array([0.0, -1.0], dtype=np.float32)
-    while not task.touched_down[0]:
+    while not task.episodes.touched_down[0]:
         env.step(action)
     for _ in range(40):  # let it bounce and settle a little
         env.step(np.zeros(2, dtype=np.float32))
-    colour = body_colour(task.peak_strain[0])
-    assert colour != BODY, f"peak strain {task.peak_strain[0]} should tint the body"
+    colour = body_colour(task.episodes.peak_strain[0])
+    assert colour != BODY, f"peak strain {task.episodes.peak_strain[0]} should tint the body"
     frame = env.render()
     row, col = _squishy_pixel(env)
     assert _close(frame[row, col], colour), f"{frame[row, col]}, want {colour}"
@@ -110,9 +110,10 @@ def test_render_does_not_change_state(make_env, render_mode):
     task = rendered.unwrapped.task
     for action in actions:
         before = (task.state.positions.copy(), task.state.velocities.copy(),
-                  task.control.copy(), task.peak_strain.copy())  # fmt: skip
+                  task.control.copy(), task.episodes.peak_strain.copy())  # fmt: skip
         rendered.render()
-        after = (task.state.positions, task.state.velocities, task.control, task.peak_strain)
+        episodes = task.episodes
+        after = (task.state.positions, task.state.velocities, task.control, episodes.peak_strain)
         for x, y in zip(before, after, strict=True):
             assert np.array_equal(x, y)
         a, b = rendered.step(action), plain.step(action)

@@ -1,0 +1,372 @@
+"""Throughput of SquishyDrop-v0 beside the engines users would pick instead, one run.
+
+    python benchmarks/env_throughput.py [--repeats 5] [--block-seconds 0.5] [--skip-ppo]
+
+Prints a Markdown table (paste it into the README) of:
+- single env steps/s through `gym.make` (default wrappers, random actions), ours vs
+  LunarLanderContinuous-v3 (Box2D) and Pendulum-v1;
+- vector env steps/s, the native `gym.make_vec` vs `SyncVectorEnv` over single envs,
+  at 1, 16, 64 and 256 worlds;
+- physics point-substeps/s at 256 worlds (both cores) vs a pymunk softbody of the same
+  size (25 masses, the same 72 damped springs, floor contact) stepped at the same rate;
+- the share of wall time PPO spends inside the env (a timing VecEnv wrapper);
+- start-up: import to first step with numba's cache warm, and cold;
+- resident memory over 10^6 world-steps.
+Every rate is the median of `--repeats` timed blocks, all in this one run. Peers are
+optional installs: `pip install "gymnasium[box2d]" pymunk`; a missing one prints n/a.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from collections.abc import Callable
+
+import gymnasium as gym
+import numpy as np
+
+import squishy_env  # noqa: F401  (registers SquishyDrop-v0)
+from squishy_env.physics import load_scene
+
+
+def median_rate(run_block: Callable[[], int], repeats: int) -> float:
+    """Median over `repeats` of (work units done by run_block) / seconds."""
+    rates = []
+    for _ in range(repeats):
+        start = time.perf_counter()
+        units = run_block()
+        rates.append(units / (time.perf_counter() - start))
+    return statistics.median(rates)
+
+
+def calibrate(step: Callable[[], None], seconds: float) -> int:
+    """How many calls of `step` take about `seconds`."""
+    start, calls = time.perf_counter(), 0
+    while time.perf_counter() - start < 0.1:
+        step()
+        calls += 1
+    return max(1, int(calls * seconds / (time.perf_counter() - start)))
+
+
+# --- single envs ----------------------------------------------------------------------
+
+
+def single_env_rate(env_id: str, repeats: int, seconds: float) -> float | None:
+    try:
+        env = gym.make(env_id)
+    except Exception:  # an optional peer that is not installed
+        return None
+    env.action_space.seed(0)
+    env.reset(seed=0)
+    actions = [env.action_space.sample() for _ in range(1000)]
+    counter = [0]
+
+    def step() -> None:
+        _, _, terminated, truncated, _ = env.step(actions[counter[0] % 1000])
+        counter[0] += 1
+        if terminated or truncated:
+            env.reset()
+
+    for _ in range(200):
+        step()
+    n = calibrate(step, seconds)
+
+    def block() -> int:
+        for _ in range(n):
+            step()
+        return n
+
+    rate = median_rate(block, repeats)
+    env.close()
+    return rate
+
+
+# --- vector envs ------------------------------------------------------------------------
+
+
+def vector_rate(envs: gym.vector.VectorEnv, repeats: int, seconds: float) -> float:
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = rng.uniform(-1, 1, (64, *envs.action_space.shape)).astype(np.float32)
+    counter = [0]
+
+    def step() -> None:
+        envs.step(actions[counter[0] % 64])
+        counter[0] += 1
+
+    for _ in range(20):
+        step()
+    n = calibrate(step, seconds)
+
+    def block() -> int:
+        for _ in range(n):
+            step()
+        return n * envs.num_envs
+
+    rate = median_rate(block, repeats)
+    envs.close()
+    return rate
+
+
+# --- physics vs pymunk -----------------------------------------------------------------
+
+
+def our_point_substeps(worlds: int, repeats: int, seconds: float) -> float:
+    world = load_scene("default").build(worlds)
+    state = world.initial_state()
+    state.positions[:, :, 0] += np.linspace(-1.5, 1.5, worlds)[:, None]
+    for _ in range(360):  # 6 s: the blob at rest on the floor, contacts every substep
+        world.step(state)
+    n = calibrate(lambda: world.step(state), seconds)
+
+    def block() -> int:
+        for _ in range(n):
+            world.step(state)
+        return n * worlds * world.substeps * world.model.num_points
+
+    return median_rate(block, repeats)
+
+
+def pymunk_point_substeps(repeats: int, seconds: float) -> float | None:
+    """A pymunk softbody with the default blob's masses and springs, one world."""
+    try:
+        import pymunk
+    except ImportError:
+        return None
+    scene = load_scene("default")
+    model, layout = scene.model()
+    world = scene.build(1)
+    space = pymunk.Space()
+    space.gravity = tuple(model.gravity)
+    floor = pymunk.Segment(space.static_body, (-1.0, 0.0), (11.0, 0.0), 0.0)
+    floor.friction = 0.6
+    space.add(floor)
+    bodies = []
+    for p, (x, y) in enumerate(layout.initial_positions):
+        mass = float(model.point_masses[p])
+        body = pymunk.Body(mass, pymunk.moment_for_circle(mass, 0, 0.02))
+        body.position = (float(x), float(y))
+        shape = pymunk.Circle(body, 0.02)
+        shape.friction = 0.6
+        shape.filter = pymunk.ShapeFilter(group=1)  # the blob's own points do not collide
+        space.add(body, shape)
+        bodies.append(body)
+    for (a, b), rest, k, c in zip(
+        model.spring_points,
+        model.spring_rest_lengths,
+        model.spring_stiffness,
+        model.spring_damping,
+        strict=True,
+    ):
+        spring = pymunk.DampedSpring(bodies[a], bodies[b], (0, 0), (0, 0), rest, k, c)
+        space.add(spring)
+    h = world.substep
+    for _ in range(360 * world.substeps):
+        space.step(h)
+
+    def substep() -> None:
+        space.step(h)
+
+    n = calibrate(substep, seconds)
+
+    def block() -> int:
+        for _ in range(n):
+            space.step(h)
+        return n * len(bodies)
+
+    return median_rate(block, repeats)
+
+
+# --- PPO time split ------------------------------------------------------------------------
+
+
+def ppo_env_share(timesteps: int) -> float | None:
+    """Fraction of PPO's wall time spent stepping and resetting the env."""
+    try:
+        from stable_baselines3 import PPO
+        from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
+    except ImportError:
+        return None
+    from agents.config import load_config
+    from agents.train_ppo import make_vec_env, policy_kwargs
+
+    config = load_config("configs/ppo_squishydrop.yaml")
+
+    class Timed(VecEnvWrapper):
+        def __init__(self, venv) -> None:
+            super().__init__(venv)
+            self.seconds = 0.0
+
+        def reset(self):
+            start = time.perf_counter()
+            obs = self.venv.reset()
+            self.seconds += time.perf_counter() - start
+            return obs
+
+        def step_wait(self):
+            start = time.perf_counter()
+            result = self.venv.step_wait()
+            self.seconds += time.perf_counter() - start
+            return result
+
+        def step_async(self, actions) -> None:
+            start = time.perf_counter()
+            self.venv.step_async(actions)
+            self.seconds += time.perf_counter() - start
+
+    timed = Timed(make_vec_env(config, config.n_envs, config.seed))
+    env = VecNormalize(timed, gamma=config.ppo.gamma)
+    import dataclasses
+
+    model = PPO(
+        config.policy, env, seed=0, device="cpu", policy_kwargs=policy_kwargs(config),
+        **dataclasses.asdict(config.ppo),
+    )  # fmt: skip
+    start = time.perf_counter()
+    model.learn(timesteps)
+    total = time.perf_counter() - start
+    return timed.seconds / total
+
+
+# --- start-up and memory --------------------------------------------------------------------
+
+STARTUP = (
+    "import time; t = time.perf_counter(); import gymnasium as gym, squishy_env; "
+    "env = gym.make('SquishyDrop-v0'); env.reset(seed=0); env.step(env.action_space.sample()); "
+    "print(time.perf_counter() - t)"
+)
+
+
+def startup_seconds(cold: bool) -> float:
+    environment = dict(os.environ)
+    with tempfile.TemporaryDirectory() as cache:
+        if cold:
+            environment["NUMBA_CACHE_DIR"] = cache
+        else:  # fill the cache first
+            subprocess.run(
+                [sys.executable, "-c", STARTUP], env=environment, check=True, capture_output=True
+            )
+        times = [
+            float(
+                subprocess.run(
+                    [sys.executable, "-c", STARTUP],
+                    env=environment,
+                    check=True,
+                    capture_output=True,
+                    text=True,
+                ).stdout
+            )
+            for _ in range(1 if cold else 3)
+        ]
+    return statistics.median(times)
+
+
+def resident_mib() -> float:
+    with open("/proc/self/statm") as statm:
+        return int(statm.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+
+def memory_over_steps(world_steps: int, worlds: int = 256) -> tuple[float, float, float]:
+    """Resident MiB after warm-up, at the midpoint and at the end of world_steps."""
+    envs = gym.make_vec("SquishyDrop-v0", num_envs=worlds)
+    envs.reset(seed=0)
+    rng = np.random.default_rng(0)
+    steps = world_steps // worlds
+    readings = []
+    for k in range(steps):
+        envs.step(rng.uniform(-1, 1, (worlds, 2)).astype(np.float32))
+        if k in (steps // 10, steps // 2, steps - 1):
+            readings.append(resident_mib())
+    envs.close()
+    return tuple(readings)
+
+
+def machine() -> str:
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as info:
+            model = next(line.split(":", 1)[1].strip() for line in info if "model name" in line)
+    except (OSError, StopIteration):
+        pass
+    import numba
+
+    return (
+        f"{model}, {os.cpu_count()} logical CPUs, Python {platform.python_version()}, "
+        f"numba {numba.__version__}, numpy {np.__version__}, gymnasium {gym.__version__}"
+    )
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--repeats", type=int, default=5)
+    parser.add_argument("--block-seconds", type=float, default=0.5)
+    parser.add_argument("--ppo-timesteps", type=int, default=65536)
+    parser.add_argument("--memory-steps", type=int, default=1_000_000)
+    parser.add_argument("--skip-ppo", action="store_true")
+    args = parser.parse_args(argv)
+    r, s = args.repeats, args.block_seconds
+    os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
+    rows: list[tuple[str, str, str]] = []
+
+    def fmt(value: float | None, unit: str = "") -> str:
+        return "n/a" if value is None else f"{value:,.0f}{unit}"
+
+    print("single envs ...", file=sys.stderr)
+    ours = single_env_rate("SquishyDrop-v0", r, s)
+    lunar = single_env_rate("LunarLanderContinuous-v3", r, s)
+    pendulum = single_env_rate("Pendulum-v1", r, s)
+    ratio = f"{ours / lunar:.2f}x LunarLander" if lunar else ""
+    rows += [
+        ("single env, `gym.make`", "SquishyDrop-v0 steps/s", f"{fmt(ours)} ({ratio})"),
+        ("", "LunarLanderContinuous-v3 steps/s", fmt(lunar)),
+        ("", "Pendulum-v1 steps/s", fmt(pendulum)),
+    ]
+    print("vector envs ...", file=sys.stderr)
+    for n in (1, 16, 64, 256):
+        native = vector_rate(gym.make_vec("SquishyDrop-v0", num_envs=n), r, s)
+        sync = vector_rate(gym.vector.SyncVectorEnv([lambda: gym.make("SquishyDrop-v0")] * n), r, s)
+        rows.append(
+            (f"vector env, {n} worlds", "native / SyncVectorEnv env-steps/s",
+             f"{fmt(native)} / {fmt(sync)} ({native / sync:.1f}x)")
+        )  # fmt: skip
+    print("physics ...", file=sys.stderr)
+    physics = our_point_substeps(256, r, s)
+    physics_one = our_point_substeps(1, r, s)
+    pymunk_rate = pymunk_point_substeps(r, s)
+    vs = f" ({physics / pymunk_rate:.0f}x pymunk)" if pymunk_rate else ""
+    rows += [
+        ("physics, 256 worlds", "point-substeps/s", fmt(physics) + vs),
+        ("physics, 1 world", "point-substeps/s", fmt(physics_one)),
+        ("pymunk softbody, same size", "point-substeps/s", fmt(pymunk_rate)),
+    ]
+    if not args.skip_ppo:
+        print("PPO split ...", file=sys.stderr)
+        share = ppo_env_share(args.ppo_timesteps)
+        rows.append(("PPO (default config)", "share of wall time in the env",
+                     "n/a" if share is None else f"{100 * share:.1f}%"))  # fmt: skip
+    print("start-up ...", file=sys.stderr)
+    rows += [
+        ("start-up, numba cache warm", "import to first step", f"{startup_seconds(False):.2f} s"),
+        ("start-up, cold (compiling)", "import to first step", f"{startup_seconds(True):.2f} s"),
+    ]
+    print("memory ...", file=sys.stderr)
+    early, middle, end = memory_over_steps(args.memory_steps)
+    rows.append(
+        (f"memory, {args.memory_steps:,} world-steps", "resident MiB at 10% / 50% / 100%",
+         f"{early:.1f} / {middle:.1f} / {end:.1f}")
+    )  # fmt: skip
+    print("| measure | unit | value |\n|---|---|---|")
+    for row in rows:
+        print(f"| {' | '.join(row)} |")
+    print(f"\nMachine: {machine()}; load average before the run {os.getloadavg()[0]:.2f}.")
+    print(f"Command: `python benchmarks/env_throughput.py {' '.join(sys.argv[1:])}`".rstrip())
+
+
+if __name__ == "__main__":
+    main()
