@@ -123,9 +123,11 @@ def progress(message: str) -> None:
 # --- models and worlds -------------------------------------------------------------
 
 
-def spring_world(stiffness: float, integrator: str, dt: float, substeps: int) -> World:
+def spring_world(
+    stiffness: float, integrator: str, dt: float, substeps: int, amplitude: float = SPRING_AMPLITUDE
+) -> World:
     """A 1 kg point on a spring of rest length 1 m to a pinned anchor at the origin,
-    stretched by SPRING_AMPLITUDE along x and released at rest; no gravity, no damping."""
+    stretched by `amplitude` along x and released at rest; no gravity, no damping."""
     none = np.zeros(0, dtype=np.int64)
     model = Model(
         point_inverse_masses=np.array([0.0, 1.0]),
@@ -150,7 +152,7 @@ def spring_world(stiffness: float, integrator: str, dt: float, substeps: int) ->
         drag=0.0,
         restitution_threshold=0.5,
     )
-    positions = np.array([[0.0, 0.0], [1.0 + SPRING_AMPLITUDE, 0.0]])
+    positions = np.array([[0.0, 0.0], [1.0 + amplitude, 0.0]])
     layout = Layout((), (), (), positions, np.zeros_like(positions))
     return World(model, layout, ("springs",), integrator, dt, substeps)
 
@@ -364,7 +366,8 @@ def oscillator_rows(stiffness: float, repeats: int, label: str) -> list[Row]:
             world = spring_world(stiffness, method, FRAME, n)
             worlds[(method, n)] = world
             traj = record(world, frames)
-            r = traj.positions[:, 1, 0] - 1.0
+            with np.errstate(all="ignore"):
+                r = np.abs(traj.positions[:, 1, 0]) - 1.0  # the spring's stretch
             u = traj.velocities[:, 1, 0]
             t = np.arange(traj.frames + 1) * FRAME
             e0 = 0.5 * stiffness * SPRING_AMPLITUDE**2
@@ -378,9 +381,11 @@ def oscillator_rows(stiffness: float, repeats: int, label: str) -> list[Row]:
                     / SPRING_AMPLITUDE
                 )
             finite = traj.finite and bool(np.isfinite(energy).all())
-            stable = finite and not energy_grows(energy)
+            # Stable: finite, not growing, and never 100x the start (10x the amplitude,
+            # 1 m: the point would reach the anchor and leave the linear regime).
+            stable = finite and not energy_grows(energy) and float(energy.max()) < 100 * e0
             period_error = math.nan
-            if finite:
+            if stable:  # (an unstable run soon leaves the linear regime)
                 amplitude = np.hypot(r, u / omega)
                 keep = amplitude > 1e-6 * SPRING_AMPLITUDE
                 if keep.sum() > 2 and t[keep][-1] > 2 * period:
@@ -660,23 +665,35 @@ def predicted_min_substeps(method: str, modes: dict) -> float:
 # --- the largest stable step as stiffness grows --------------------------------------
 
 
+STABILITY_AMPLITUDE = 1e-6
+"""m: initial stretch of the stability study's oscillator: small, so that even a bounded
+orbit near the limit (symplectic Euler's amplitude grows as 1 / sqrt(1 - (omega h)^2 / 4))
+stays far from the anchor, in the linear regime."""
+STABILITY_BLOWUP = 1e6
+"""An energy this many times the start's counts as unstable at once (an amplitude
+1000x the start's; fast growth would otherwise saturate, the point passing the anchor,
+within the first samples)."""
+
+
 def oscillator_stable(method: str, stiffness: float, h: float) -> bool:
     """Whether PERIODS periods (and at least 4000 substeps) of the spring oscillator at
-    step h stay finite with an energy that does not grow (`energy_grows`)."""
+    step h stay finite with an energy that does not grow (`energy_grows`) and never
+    reaches STABILITY_BLOWUP times the start's."""
     omega = math.sqrt(stiffness)
     total = max(4000, math.ceil(PERIODS * 2 * math.pi / omega / h))
     block = max(1, total // 4000)
-    world = spring_world(stiffness, method, h * block, block)
+    world = spring_world(stiffness, method, h * block, block, amplitude=STABILITY_AMPLITUDE)
     state = world.initial_state()
     count = math.ceil(total / block)
     energy = np.empty(count)
+    e0 = 0.5 * stiffness * STABILITY_AMPLITUDE**2
     with np.errstate(all="ignore"):
         for k in range(count):
             world.step(state)
-            r = state.positions[0, 1, 0] - 1.0
+            r = abs(state.positions[0, 1, 0]) - 1.0
             u = state.velocities[0, 1, 0]
             energy[k] = 0.5 * u * u + 0.5 * stiffness * r * r
-            if not math.isfinite(energy[k]):
+            if not energy[k] < STABILITY_BLOWUP * e0:  # (also catches nan)
                 return False
     return not energy_grows(energy)
 
@@ -1108,10 +1125,12 @@ def report(
         "A 1 kg point on an undamped spring to a pinned anchor, released at rest 0.1 m "
         "from its rest length; analytic reference. Period error from a straight-line fit "
         "of the unwrapped phase atan2(-u/omega, r) over the run; energy drift E(end)/E0 "
-        "- 1; state error |(r, u/omega) - exact| / amplitude at the end. Stable: finite "
-        "and the energy not growing (its largest value over the last tenth of the frames "
-        "at most 5 % above its largest over the first tenth; a bounded oscillation of the "
-        "energy, as symplectic Euler's, is stable).",
+        "- 1; state error |(r, u/omega) - exact| / amplitude at the end. Stable: finite, "
+        "the energy not growing (its largest value over the last tenth of the frames at "
+        "most 5 % above its largest over the first tenth; a bounded oscillation of the "
+        "energy, as symplectic Euler's, is stable) and never 100x the start's. The period "
+        "error is given for stable runs only (an unstable one soon leaves the linear "
+        "regime: the point passes the anchor).",
         "",
         *oscillator_table(results["spring"]),
         "",
@@ -1174,8 +1193,10 @@ def report(
         "",
         f"The undamped spring oscillator at k/m = 1e2 ... 1e6 per kg, {PERIODS} periods; "
         "the largest step h found stable (finite, energy not growing, as above, over "
-        f"{PERIODS} periods and at least 4000 substeps) by bisection in log h, and the "
-        "substeps per 1/60 s frame that it implies.",
+        f"{PERIODS} periods and at least 4000 substeps, and never {STABILITY_BLOWUP:.0e} "
+        f"times the start's; released {STABILITY_AMPLITUDE:g} m from rest length, so even "
+        "the large bounded orbits near the limit stay linear) by bisection in log h, and "
+        "the substeps per 1/60 s frame that it implies.",
         "",
         *stability_table(steps, modes, blob),
         "",

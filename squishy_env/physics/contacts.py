@@ -1,8 +1,13 @@
 """Contact stages: detection by point-in-polygon, response by positional correction
 and an impulse, both split by inverse mass so that linear momentum is conserved.
 
-A contact is an outline point p found inside a polygon, and the polygon's closest
-edge (i, j) with parameter t in [0, 1] and outward normal n. The non-penetration
+A contact is an outline point p found inside a polygon (or, for a static collider,
+whose path during the substep entered it), and the edge (i, j) it leaves by, with
+parameter t in [0, 1] and outward normal n. That edge is the one the point crossed
+during the substep, found from the motion (continuous detection), so a fast point is
+neither pushed out of the far side of a body nor lets a thin collider through; a
+point that crossed nothing (it started the substep inside) leaves by the closest edge
+facing its own body, at a capped speed. The non-penetration
 constraint C = (x_p - (1 - t) x_i - t x_j) . n has gradient (n, -(1 - t) n, -t n),
 so its effective inverse mass is w = w_p + (1 - t)^2 w_i + t^2 w_j. Static colliders
 have infinite mass: their w_i = w_j = 0. Each contact is recorded so that the
@@ -16,10 +21,12 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from squishy_env.physics.forces import outline_area
 from squishy_env.physics.model import Model
 
-BODY_CONTACTS, STATIC_CONTACTS, FRICTION = 0, 1, 2
+BODY_CONTACTS, STATIC_CONTACTS, FRICTION, AREA_FLOOR = 0, 1, 2, 3
 CONTACT_STAGES = {
+    "area_floor": AREA_FLOOR,
     "body_contacts": BODY_CONTACTS,
     "static_contacts": STATIC_CONTACTS,
     "friction": FRICTION,
@@ -28,6 +35,15 @@ CONTACT_STAGES = {
 CONTACT_SKIN = 1e-6
 """m: a corrected point is placed this far outside the surface, so that the next
 ray cast sees it outside rather than exactly on the edge."""
+MAX_PUSH_OUT_SPEED = 0.5
+"""m/s: a point that was already inside at the start of a substep (a deep initial
+overlap, or one a crushing load keeps in) is pushed out at most this fast, so that
+bodies spawned inside each other separate without being flung apart. Penetration made
+by the substep's own motion is undone in full, and so is any up to PUSH_OUT_FREE_DEPTH."""
+PUSH_OUT_FREE_DEPTH = 0.02
+"""m: a point that started the substep inside, but no deeper than this, is pushed out in
+full at once: a shallow penetration that a load keeps in (a corner resting on a corner)
+is cleared rather than left to settle where the capped push-out just matches the load."""
 
 # Columns of a contact record.
 C_POINT, C_EDGE_A, C_EDGE_B = 0, 1, 2
@@ -39,6 +55,8 @@ class ContactBuffers(NamedTuple):
 
     loops: np.ndarray
     """Gathered outline of the polygon being tested, m, shape (worlds, E_max, 2)."""
+    start_loops: np.ndarray
+    """The same outline at the substep's start, m, shape (worlds, E_max, 2)."""
     body_boxes: np.ndarray
     """(xmin, ymin, xmax, ymax) of each body, m, shape (worlds, B, 4)."""
     ints: np.ndarray
@@ -58,6 +76,7 @@ def contact_buffers(model: Model, num_worlds: int) -> ContactBuffers:
     capacity = 4 * len(model.outline_points) + 8
     return ContactBuffers(
         loops=np.zeros((num_worlds, longest, 2)),
+        start_loops=np.zeros((num_worlds, longest, 2)),
         body_boxes=np.zeros((num_worlds, model.num_bodies, 4)),
         ints=np.zeros((num_worlds, capacity, 3), dtype=np.int64),
         floats=np.zeros((num_worlds, capacity, 7)),
@@ -116,8 +135,9 @@ def closest_edge(px: float, py: float, loop: np.ndarray, n: int):
 
 @njit(cache=True)
 def relative_normal_velocity(v, p, i, j, t, nx, ny) -> float:
-    """(v_p - (1 - t) v_i - t v_j) . n, m/s; negative while the point approaches."""
-    vrel_x, vrel_y = v[p, 0], v[p, 1]
+    """(v_p - (1 - t) v_i - t v_j) . n, m/s; negative while the point approaches.
+    p = -1 is a static vertex (at rest); i = j = -1 a static edge."""
+    vrel_x, vrel_y = (v[p, 0], v[p, 1]) if p >= 0 else (0.0, 0.0)
     if i >= 0:
         vrel_x -= (1.0 - t) * v[i, 0] + t * v[j, 0]
         vrel_y -= (1.0 - t) * v[i, 1] + t * v[j, 1]
@@ -141,12 +161,14 @@ def resolve_contact(
 ) -> tuple[float, float]:
     """Push point p out along n and edge (i, j) in, then apply the normal impulse.
 
-    i = j = -1 means a static edge. The bounce is restitution times the approach speed
+    i = j = -1 means a static edge, p = -1 a static vertex (the edge is then a body's,
+    pushed off the vertex). The bounce is restitution times the approach speed
     at the start of the substep (`v_start`), as in Box2D: the speed the substep's own
     forces added is not an impact, so a resting contact carrying a heavy load does not
-    bounce. Returns (normal impulse N s, inverse mass 1/kg).
+    bounce; nor is speed the substep's forces took away (the bounce is restitution times
+    the slower of the two approach speeds). Returns (normal impulse N s, inverse mass 1/kg).
     """
-    wp = m.point_inverse_masses[p]
+    wp = m.point_inverse_masses[p] if p >= 0 else 0.0
     wi = m.point_inverse_masses[i] * (1.0 - t) ** 2 if i >= 0 else 0.0
     wj = m.point_inverse_masses[j] * t**2 if j >= 0 else 0.0
     weight = wp + wi + wj
@@ -154,8 +176,9 @@ def resolve_contact(
         return 0.0, 0.0
     # Positional correction: the constraint moves by lam * weight = depth.
     lam = (depth + CONTACT_SKIN) / weight
-    x[p, 0] += wp * lam * nx
-    x[p, 1] += wp * lam * ny
+    if p >= 0:
+        x[p, 0] += wp * lam * nx
+        x[p, 1] += wp * lam * ny
     if i >= 0:
         scale_i = m.point_inverse_masses[i] * (1.0 - t) * lam
         scale_j = m.point_inverse_masses[j] * t * lam
@@ -166,7 +189,10 @@ def resolve_contact(
     approach = relative_normal_velocity(v, p, i, j, t, nx, ny)
     if approach >= 0.0:
         return 0.0, weight
-    impact = -relative_normal_velocity(v_start, p, i, j, t, nx, ny)
+    # The impact speed is the approach at the substep's start, or the approach now if
+    # that is slower: forces that slowed the point during the substep (a spring pulling
+    # it back) must not be bounced back as if they had not, or e = 1 makes energy.
+    impact = min(-relative_normal_velocity(v_start, p, i, j, t, nx, ny), -approach)
     bounce = restitution * impact if impact > m.restitution_threshold else 0.0
     impulse = (bounce - approach) / weight
     apply_impulse(v, m, p, i, j, t, impulse * nx, impulse * ny)
@@ -177,9 +203,11 @@ def resolve_contact(
 def apply_impulse(
     v: np.ndarray, m: Model, p: int, i: int, j: int, t: float, jx: float, jy: float
 ) -> None:
-    """Impulse (jx, jy) on point p, and its opposite on the edge (i, j) at t."""
-    v[p, 0] += m.point_inverse_masses[p] * jx
-    v[p, 1] += m.point_inverse_masses[p] * jy
+    """Impulse (jx, jy) on point p, and its opposite on the edge (i, j) at t (p = -1:
+    a static vertex, i = j = -1: a static edge; neither moves)."""
+    if p >= 0:
+        v[p, 0] += m.point_inverse_masses[p] * jx
+        v[p, 1] += m.point_inverse_masses[p] * jy
     if i >= 0:
         v[i, 0] -= m.point_inverse_masses[i] * (1.0 - t) * jx
         v[i, 1] -= m.point_inverse_masses[i] * (1.0 - t) * jy
@@ -245,24 +273,196 @@ def boxes_overlap(boxes: np.ndarray, a: int, b: int) -> bool:
 
 
 @njit(cache=True)
-def collide_static(x, v, v_start, m: Model, vertices, boxes, ints, floats, count: int) -> int:
-    """Every outline point against every static collider whose box holds it.
+def cross(ax: float, ay: float, bx: float, by: float) -> float:
+    """z component of the 2D cross product a x b."""
+    return ax * by - ay * bx
 
-    vertices (V, 2) and boxes (C, 4) are this world's placement of the colliders.
+
+@njit(cache=True)
+def entry_edge(sx: float, sy: float, px: float, py: float, loop: np.ndarray, n: int):
+    """The edge of the fixed loop `loop[:n]` through which the segment from (sx, sy)
+    to (px, py) first enters it (continuous detection against a static polygon).
+
+    Only crossings from the outside to the inside count (the segment runs against the
+    edge's outward normal). Returns (k, s): edge k at fraction s in [0, 1] of the
+    segment, or (-1, 1.0) if the segment enters through no edge.
     """
-    for body in range(m.body_outline_ranges.shape[0]):
-        for k in range(m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]):
-            p = m.outline_points[k]
+    dx, dy = px - sx, py - sy
+    best_k, best_s = -1, 1.0
+    if dx == 0.0 and dy == 0.0:
+        return best_k, best_s
+    for k in range(n):
+        ax, ay = loop[k, 0], loop[k, 1]
+        kb = (k + 1) % n
+        ex, ey = loop[kb, 0] - ax, loop[kb, 1] - ay
+        # Entering: the motion has a negative component along the outward normal
+        # (ey, -ex), d . n = d x e < 0.
+        denominator = cross(dx, dy, ex, ey)
+        if denominator >= 0.0:
+            continue
+        s = cross(ax - sx, ay - sy, ex, ey) / denominator
+        u = cross(ax - sx, ay - sy, dx, dy) / denominator
+        if 0.0 <= s <= 1.0 and 0.0 <= u <= 1.0 and (best_k < 0 or s < best_s):
+            best_k, best_s = k, s
+    return best_k, best_s
+
+
+@njit(cache=True)
+def earliest_root(c0: float, c1: float, c2: float) -> float:
+    """The smallest root in [0, 1] of c0 + c1 s + c2 s^2, or 2.0 if there is none."""
+    scale = abs(c0) + abs(c1) + abs(c2)
+    if scale == 0.0:
+        return 2.0
+    if abs(c2) <= 1e-12 * scale:
+        if c1 == 0.0:
+            return 2.0
+        s = -c0 / c1
+        return s if 0.0 <= s <= 1.0 else 2.0
+    discriminant = c1 * c1 - 4.0 * c2 * c0
+    if discriminant < 0.0:
+        return 2.0
+    root = np.sqrt(discriminant)
+    # Numerically stable pair of roots.
+    q = -0.5 * (c1 + root) if c1 >= 0.0 else -0.5 * (c1 - root)
+    best = 2.0
+    for s in (q / c2, c0 / q if q != 0.0 else 2.0):
+        if 0.0 <= s <= 1.0 and s < best:
+            best = s
+    return best
+
+
+@njit(cache=True)
+def crossed_moving_edge(
+    sx: float, sy: float, px: float, py: float, start_loop: np.ndarray, loop: np.ndarray, n: int
+) -> int:
+    """The edge of a moving loop that a moving point crossed first during the substep.
+
+    The point moves from (sx, sy) to (px, py) and each vertex of the loop from
+    `start_loop[k]` to `loop[k]`, all linearly in time s in [0, 1]. The point crosses
+    edge (a, b) into the (counter-clockwise) loop when cross(b - a, p - a) turns from
+    <= 0 to > 0: a quadratic in s whose earliest root in [0, 1] is the crossing time,
+    if the point is then within the edge. Returns the edge that was crossed first, or -1.
+    """
+    best_k, best_s = -1, 2.0
+    for k in range(n):
+        kb = (k + 1) % n
+        e0x, e0y = start_loop[kb, 0] - start_loop[k, 0], start_loop[kb, 1] - start_loop[k, 1]
+        r0x, r0y = sx - start_loop[k, 0], sy - start_loop[k, 1]
+        e1x, e1y = loop[kb, 0] - loop[k, 0], loop[kb, 1] - loop[k, 1]
+        r1x, r1y = px - loop[k, 0], py - loop[k, 1]
+        f0 = cross(e0x, e0y, r0x, r0y)
+        f1 = cross(e1x, e1y, r1x, r1y)
+        if not (f0 <= 0.0 < f1):
+            continue
+        dex, dey, drx, dry = e1x - e0x, e1y - e0y, r1x - r0x, r1y - r0y
+        s = earliest_root(f0, cross(e0x, e0y, drx, dry) + cross(dex, dey, r0x, r0y),
+                          cross(dex, dey, drx, dry))  # fmt: skip
+        if s > 1.0 or s >= best_s:
+            continue
+        ex, ey = e0x + s * dex, e0y + s * dey
+        rx, ry = r0x + s * drx, r0y + s * dry
+        length2 = ex * ex + ey * ey
+        if length2 < 1e-24:
+            continue
+        u = (rx * ex + ry * ey) / length2
+        if -1e-9 <= u <= 1.0 + 1e-9:
+            best_k, best_s = k, s
+    return best_k
+
+
+@njit(cache=True)
+def edge_contact(px: float, py: float, loop: np.ndarray, n: int, k: int):
+    """Contact of point (px, py) with edge k of `loop[:n]`: (t, depth, nx, ny), t the
+    clamped projection along the edge, n its outward unit normal and depth how far
+    the point lies behind the edge's line along -n (negative if in front)."""
+    ax, ay = loop[k, 0], loop[k, 1]
+    kb = (k + 1) % n
+    ex, ey = loop[kb, 0] - ax, loop[kb, 1] - ay
+    length2 = ex * ex + ey * ey
+    if length2 < 1e-24:
+        return 0.0, -1.0, 0.0, 0.0
+    length = np.sqrt(length2)
+    nx, ny = ey / length, -ex / length
+    t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / length2))
+    depth = -((px - ax) * nx + (py - ay) * ny)
+    return t, depth, nx, ny
+
+
+@njit(cache=True)
+def escape_edge(px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: float):
+    """The edge a point with no crossing to go by leaves a polygon through: the
+    closest one whose outward normal has a positive component along (ux, uy), the
+    direction from the polygon toward the point's own body; the closest edge of all
+    if none has. Same returns as `closest_edge`."""
+    best_k, best_t, best_d2, best_nx, best_ny = -1, 0.0, np.inf, 0.0, 0.0
+    for k in range(n):
+        ax, ay = loop[k, 0], loop[k, 1]
+        kb = (k + 1) % n
+        ex, ey = loop[kb, 0] - ax, loop[kb, 1] - ay
+        length2 = ex * ex + ey * ey
+        if length2 < 1e-24 or ey * ux - ex * uy <= 0.0:
+            continue
+        t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / length2))
+        dx, dy = ax + t * ex - px, ay + t * ey - py
+        d2 = dx * dx + dy * dy
+        if d2 < best_d2:
+            length = np.sqrt(length2)
+            best_k, best_t, best_d2 = k, t, d2
+            best_nx, best_ny = ey / length, -ex / length
+    if best_k < 0:
+        return closest_edge(px, py, loop, n)
+    return best_k, best_t, np.sqrt(best_d2), best_nx, best_ny
+
+
+@njit(cache=True)
+def segment_box_overlaps(sx, sy, px, py, boxes, c) -> bool:
+    """Whether the bounding box of the segment (sx, sy)-(px, py) meets box c."""
+    return (
+        min(sx, px) <= boxes[c, 2]
+        and boxes[c, 0] <= max(sx, px)
+        and min(sy, py) <= boxes[c, 3]
+        and boxes[c, 1] <= max(sy, py)
+    )
+
+
+@njit(cache=True)
+def collide_static(
+    x, x_start, v, v_start, m: Model, vertices, boxes, loop, start_loop, body_boxes, ints,
+    floats, count: int, h: float,
+) -> int:  # fmt: skip
+    """Every point against every static collider its substep's path meets (interior
+    points too, such as a ring blob's hub: a violent impact can drive them through).
+
+    Continuous detection: if the segment from the point's substep-start position to its
+    new one enters the collider, the contact is with the edge it entered through (even
+    if the point has already come out of the far side of a thin collider), and the
+    point goes back onto that edge's line. A point inside with no entry (it started the
+    substep inside) leaves by the closest edge, at most MAX_PUSH_OUT_SPEED * h per
+    substep. vertices (V, 2) and boxes (C, 4) are this world's placement of the colliders.
+    """
+    push_cap = MAX_PUSH_OUT_SPEED * h
+    for body in range(m.body_point_ranges.shape[0]):
+        for p in range(m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]):
             for c in range(m.static_ranges.shape[0]):
-                if not in_box(x[p, 0], x[p, 1], boxes, c):
+                sx, sy = x_start[p, 0], x_start[p, 1]
+                px, py = x[p, 0], x[p, 1]
+                if not segment_box_overlaps(sx, sy, px, py, boxes, c):
                     continue
-                loop = vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
-                n = loop.shape[0]
-                if not point_in_polygon(x[p, 0], x[p, 1], loop, n):
-                    continue
-                edge, t, depth, nx, ny = closest_edge(x[p, 0], x[p, 1], loop, n)
+                polygon = vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
+                n = polygon.shape[0]
+                edge, _ = entry_edge(sx, sy, px, py, polygon, n)
+                if edge >= 0:
+                    t, depth, nx, ny = edge_contact(px, py, polygon, n, edge)
+                    if depth < 0.0:
+                        edge = -1  # entered and left again in front of that edge
                 if edge < 0:
-                    continue
+                    if not in_box(px, py, boxes, c) or not point_in_polygon(px, py, polygon, n):
+                        continue
+                    edge, t, depth, nx, ny = closest_edge(px, py, polygon, n)
+                    if edge < 0:
+                        continue
+                    if depth > PUSH_OUT_FREE_DEPTH and point_in_polygon(sx, sy, polygon, n):
+                        depth = push_cap
                 restitution = max(m.body_restitution[body], m.static_restitution[c])
                 friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
                 impulse, weight = resolve_contact(
@@ -271,14 +471,81 @@ def collide_static(x, v, v_start, m: Model, vertices, boxes, ints, floats, count
                 count = record_contact(
                     ints, floats, count, p, -1, -1, t, nx, ny, impulse, friction, weight, depth
                 )
+    count = collide_static_vertices(
+        x, x_start, v, v_start, m, vertices, loop, start_loop, body_boxes, ints, floats, count
+    )
     return count
 
 
 @njit(cache=True)
-def collide_bodies(x, v, v_start, m: Model, loop, boxes, ints, floats, count: int) -> int:
+def collide_static_vertices(
+    x, x_start, v, v_start, m: Model, vertices, loop, start_loop, body_boxes, ints, floats,
+    count: int,
+) -> int:  # fmt: skip
+    """Every static collider's vertices against every body's outline: a thin collider's
+    corner that slips between two outline points is caught here (points against
+    polygons alone would let a body be impaled on it). The body's edge leaves the
+    vertex by the edge that swept over it during the substep (`crossed_moving_edge`
+    with the vertex at rest), else by the closest one."""
+    compute_body_boxes(x, m, body_boxes)
+    for body in range(m.body_outline_ranges.shape[0]):
+        t_start = m.body_outline_ranges[body, 0]
+        n = 0
+        for q in range(vertices.shape[0]):
+            vx, vy = vertices[q, 0], vertices[q, 1]
+            if not in_box(vx, vy, body_boxes, body):
+                continue
+            if n == 0:
+                n = gather_outline(x, m, body, loop)
+                gather_outline(x_start, m, body, start_loop)
+            if not point_in_polygon(vx, vy, loop, n):
+                continue
+            edge = -1
+            if not point_in_polygon(vx, vy, start_loop, n):
+                edge = crossed_moving_edge(vx, vy, vx, vy, start_loop, loop, n)
+                if edge >= 0:
+                    t, depth, nx, ny = edge_contact(vx, vy, loop, n, edge)
+                    if depth < 0.0:
+                        edge = -1
+            if edge < 0:
+                edge, t, depth, nx, ny = closest_edge(vx, vy, loop, n)
+                if edge < 0:
+                    continue
+            i = m.outline_points[t_start + edge]
+            j = m.outline_points[t_start + (edge + 1) % n]
+            c = 0
+            while m.static_ranges[c, 1] <= q:
+                c += 1
+            restitution = max(m.body_restitution[body], m.static_restitution[c])
+            friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
+            impulse, weight = resolve_contact(
+                x, v, v_start, m, -1, i, j, t, nx, ny, depth, restitution
+            )
+            count = record_contact(
+                ints, floats, count, -1, i, j, t, nx, ny, impulse, friction, weight, depth
+            )
+            for r, kr in ((i, edge), (j, (edge + 1) % n)):
+                loop[kr, 0] = x[r, 0]
+                loop[kr, 1] = x[r, 1]
+    return count
+
+
+@njit(cache=True)
+def collide_bodies(
+    x, x_start, v, v_start, m: Model, loop, start_loop, boxes, ints, floats, count: int, h: float
+) -> int:
     """Every outline point of one body against the outline of every other body
-    whose box holds it, both ways round for each pair."""
+    whose box holds it, both ways round for each pair.
+
+    A point found inside leaves by the edge it crossed during the substep, found from
+    the motion of the point and of the edge (`crossed_moving_edge`), not by the closest
+    edge: a point that has passed the other body's midline is pushed back, not out of
+    the far side. A point that crossed no edge (it started the substep inside) leaves by
+    `escape_edge`, by MAX_PUSH_OUT_SPEED * h per substep if it is deeper than
+    PUSH_OUT_FREE_DEPTH.
+    """
     num_bodies = m.body_outline_ranges.shape[0]
+    push_cap = MAX_PUSH_OUT_SPEED * h
     compute_body_boxes(x, m, boxes)
     for target in range(num_bodies):
         t_start = m.body_outline_ranges[target, 0]
@@ -286,15 +553,33 @@ def collide_bodies(x, v, v_start, m: Model, loop, boxes, ints, floats, count: in
             if body == target or not boxes_overlap(boxes, body, target):
                 continue
             n = gather_outline(x, m, target, loop)
+            gather_outline(x_start, m, target, start_loop)
+            # From the target's centre toward the body's: the sensible way out for a
+            # point with no crossing to go by.
+            ux = (boxes[body, 0] + boxes[body, 2]) - (boxes[target, 0] + boxes[target, 2])
+            uy = (boxes[body, 1] + boxes[body, 3]) - (boxes[target, 1] + boxes[target, 3])
             for k in range(m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]):
                 p = m.outline_points[k]
-                if not in_box(x[p, 0], x[p, 1], boxes, target):
+                px, py = x[p, 0], x[p, 1]
+                if not in_box(px, py, boxes, target):
                     continue
-                if not point_in_polygon(x[p, 0], x[p, 1], loop, n):
+                if not point_in_polygon(px, py, loop, n):
                     continue
-                edge, t, depth, nx, ny = closest_edge(x[p, 0], x[p, 1], loop, n)
+                sx, sy = x_start[p, 0], x_start[p, 1]
+                started_inside = point_in_polygon(sx, sy, start_loop, n)
+                edge = -1
+                if not started_inside:
+                    edge = crossed_moving_edge(sx, sy, px, py, start_loop, loop, n)
+                    if edge >= 0:
+                        t, depth, nx, ny = edge_contact(px, py, loop, n, edge)
+                        if depth < 0.0:
+                            edge = -1
                 if edge < 0:
-                    continue
+                    edge, t, depth, nx, ny = escape_edge(px, py, loop, n, ux, uy)
+                    if edge < 0:
+                        continue
+                    if started_inside and depth > PUSH_OUT_FREE_DEPTH:
+                        depth = push_cap
                 i = m.outline_points[t_start + edge]
                 j = m.outline_points[t_start + (edge + 1) % n]
                 restitution = max(m.body_restitution[body], m.body_restitution[target])
@@ -310,6 +595,60 @@ def collide_bodies(x, v, v_start, m: Model, loop, boxes, ints, floats, count: in
                     loop[kq, 0] = x[q, 0]
                     loop[kq, 1] = x[q, 1]
     return count
+
+
+@njit(cache=True)
+def enforce_area_floors(x: np.ndarray, v: np.ndarray, m: Model) -> None:
+    """Keep each body's outline area A at or above its floor (`body_area_floors`): a
+    one-sided constraint C = A - A_floor >= 0 on the outline points, like a contact.
+
+    With the area gradient g_i = dA/dx_i = (y_{i+1} - y_{i-1}, x_{i-1} - x_{i+1}) / 2,
+    a body below its floor is moved by dx_i = lam w_i g_i, lam = -C / sum w |g|^2 (one
+    linearised projection), and, if its area is still shrinking (dA/dt = sum g . v < 0),
+    receives the inelastic impulse that stops the shrinking, dv_i = mu w_i g_i. Both
+    sum to zero over the body and have no torque (the area does not change when the
+    body translates or rotates), so momentum and angular momentum are kept. A body
+    crushed flat so fast that its outline would fold onto itself stops at its floor
+    instead, and cannot turn inside out.
+    """
+    for body in range(m.body_area_floors.shape[0]):
+        floor = m.body_area_floors[body]
+        if floor <= 0.0:
+            continue
+        area = outline_area(x, m, body)
+        if area >= floor:
+            continue
+        start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
+        n = stop - start
+        denominator, rate = 0.0, 0.0
+        for k in range(n):
+            i = m.outline_points[start + k]
+            after = m.outline_points[start + (k + 1) % n]
+            before = m.outline_points[start + (k + n - 1) % n]
+            gx = 0.5 * (x[after, 1] - x[before, 1])
+            gy = 0.5 * (x[before, 0] - x[after, 0])
+            denominator += m.point_inverse_masses[i] * (gx * gx + gy * gy)
+            rate += gx * v[i, 0] + gy * v[i, 1]
+        if denominator < 1e-300:
+            continue
+        lam = (floor - area) / denominator
+        mu = -rate / denominator if rate < 0.0 else 0.0
+        # Gradients from the positions before the move, so the update is one projection.
+        first_x, first_y = x[m.outline_points[start], 0], x[m.outline_points[start], 1]
+        prev_x, prev_y = x[m.outline_points[stop - 1], 0], x[m.outline_points[stop - 1], 1]
+        for k in range(n):
+            i = m.outline_points[start + k]
+            after = m.outline_points[start + (k + 1) % n]
+            next_x = first_x if k == n - 1 else x[after, 0]
+            next_y = first_y if k == n - 1 else x[after, 1]
+            gx = 0.5 * (next_y - prev_y)
+            gy = 0.5 * (prev_x - next_x)
+            prev_x, prev_y = x[i, 0], x[i, 1]
+            w = m.point_inverse_masses[i]
+            x[i, 0] += lam * w * gx
+            x[i, 1] += lam * w * gy
+            v[i, 0] += mu * w * gx
+            v[i, 1] += mu * w * gy
 
 
 @njit(cache=True)
@@ -330,18 +669,25 @@ def apply_friction(v, m: Model, ints, floats, count: int) -> None:
 
 @njit(cache=True)
 def resolve_contacts(
-    program, x, v, v_start, m: Model, static_vertices, static_boxes, loop, body_boxes, ints, floats
-) -> int:
+    program, x, x_start, v, v_start, m: Model, static_vertices, static_boxes, loop, start_loop,
+    body_boxes, ints, floats, h,
+) -> int:  # fmt: skip
     """Run the contact stages listed in `program` for one world; returns the number
-    of contacts recorded. `v_start` (P, 2) holds the velocities at the substep's start."""
+    of contacts recorded. `x_start` and `v_start` (P, 2) hold the positions and
+    velocities at the substep's start, `h` (s) is the substep."""
     count = 0
     for stage in program:
         if stage == BODY_CONTACTS:
-            count = collide_bodies(x, v, v_start, m, loop, body_boxes, ints, floats, count)
+            count = collide_bodies(
+                x, x_start, v, v_start, m, loop, start_loop, body_boxes, ints, floats, count, h
+            )
         elif stage == STATIC_CONTACTS:
             count = collide_static(
-                x, v, v_start, m, static_vertices, static_boxes, ints, floats, count
-            )
+                x, x_start, v, v_start, m, static_vertices, static_boxes, loop, start_loop,
+                body_boxes, ints, floats, count, h,
+            )  # fmt: skip
+        elif stage == AREA_FLOOR:
+            enforce_area_floors(x, v, m)
         elif stage == FRICTION:
             apply_friction(v, m, ints, floats, count)
     return count

@@ -11,11 +11,12 @@ from numba import njit
 
 from squishy_env.physics.model import Model
 
-GRAVITY, SPRINGS, PRESSURE, DRAG, CONTROL = 0, 1, 2, 3, 4
+GRAVITY, SPRINGS, PRESSURE, DRAG, CONTROL, SHAPE_MATCHING = 0, 1, 2, 3, 4, 5
 FORCE_STAGES = {
     "gravity": GRAVITY,
     "springs": SPRINGS,
     "pressure": PRESSURE,
+    "shape_matching": SHAPE_MATCHING,
     "drag": DRAG,
     "control": CONTROL,
 }
@@ -110,6 +111,63 @@ def add_pressure_forces(x: np.ndarray, f: np.ndarray, m: Model) -> None:
 
 
 @njit(cache=True)
+def best_fit_frame(x: np.ndarray, m: Model, body: int):
+    """The rigid placement of a body's rest shape that best fits its points.
+
+    Returns (cx, cy, cos, sin): the centre of mass c, and the proper rotation R that
+    maximises trace(R^T A) for A = sum_i m_i (x_i - c) q_i^T, q_i the rest offsets
+    (Mueller et al. 2005, in 2D the polar decomposition is one atan2). R is a rotation
+    (det +1) even when the body is turned inside out, so its goal shape is never a
+    mirror image. A degenerate A (every point at the centre) gives R = I.
+    """
+    start, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
+    total, cx, cy = 0.0, 0.0, 0.0
+    for p in range(start, stop):
+        total += m.point_masses[p]
+        cx += m.point_masses[p] * x[p, 0]
+        cy += m.point_masses[p] * x[p, 1]
+    cx /= total
+    cy /= total
+    a00, a01, a10, a11 = 0.0, 0.0, 0.0, 0.0
+    for p in range(start, stop):
+        dx, dy = x[p, 0] - cx, x[p, 1] - cy
+        qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
+        a00 += m.point_masses[p] * dx * qx
+        a01 += m.point_masses[p] * dx * qy
+        a10 += m.point_masses[p] * dy * qx
+        a11 += m.point_masses[p] * dy * qy
+    angle = np.arctan2(a10 - a01, a00 + a11)
+    return cx, cy, np.cos(angle), np.sin(angle)
+
+
+@njit(cache=True)
+def add_shape_matching(x: np.ndarray, f: np.ndarray, m: Model) -> None:
+    """Pull each point toward its goal g_i = c + R q_i, the best-fit placement of the
+    body's rest shape (`best_fit_frame`): F_i = k (m_i / M) (g_i - x_i), k the body's
+    `body_shape_stiffness` (N/m) and M its mass.
+
+    This is the gradient of E = k / (2 M) sum_i m_i |g_i - x_i|^2 (c and R minimise E,
+    so their change does not count), so the force is conservative; it sums to zero and
+    has no torque about c, so momentum and angular momentum are kept. Because R is a
+    proper rotation, a folded or inverted body is pulled back to its rest shape.
+    """
+    for body in range(m.body_shape_stiffness.shape[0]):
+        stiffness = m.body_shape_stiffness[body]
+        if stiffness == 0.0:
+            continue
+        start, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
+        total = 0.0
+        for p in range(start, stop):
+            total += m.point_masses[p]
+        cx, cy, c, s = best_fit_frame(x, m, body)
+        for p in range(start, stop):
+            qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
+            gain = stiffness * m.point_masses[p] / total
+            f[p, 0] += gain * (cx + c * qx - s * qy - x[p, 0])
+            f[p, 1] += gain * (cy + s * qx + c * qy - x[p, 1])
+
+
+@njit(cache=True)
 def add_drag(v: np.ndarray, f: np.ndarray, m: Model) -> None:
     """Linear air drag, -drag * v on every point."""
     for p in range(f.shape[0]):
@@ -137,5 +195,7 @@ def accumulate_forces(
             add_pressure_forces(x, f, m)
         elif stage == DRAG:
             add_drag(v, f, m)
+        elif stage == SHAPE_MATCHING:
+            add_shape_matching(x, f, m)
         elif stage == CONTROL:
             f += control

@@ -60,6 +60,17 @@ class Model(NamedTuple):
     """Linear air drag per point, N s/m: force -drag * velocity."""
     restitution_threshold: float
     """m/s: contacts approaching slower than this do not bounce (resting contact)."""
+    # The fields below have defaults so that hand-built models (tests, tools) that do
+    # not use shape matching need not name them.
+    body_shape_stiffness: np.ndarray = np.zeros(0)
+    """N/m, shape (B,): stiffness of each body's shape-matching pull toward its
+    best-fit rest shape (0 = none); see `forces.add_shape_matching`."""
+    body_area_floors: np.ndarray = np.zeros(0)
+    """m^2, shape (B,): the smallest signed outline area the "area_floor" stage lets a
+    body reach (0 = no floor); see `contacts.enforce_area_floors`."""
+    point_rest_offsets: np.ndarray = np.zeros((0, 2))
+    """m, shape (P, 2): each point's rest position relative to its body's rest centre
+    of mass (the shape that shape matching restores). Unused where the stiffness is 0."""
 
     @property
     def num_points(self) -> int:

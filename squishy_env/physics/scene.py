@@ -20,6 +20,7 @@ from squishy_env.physics import builders
 from squishy_env.physics.builders import BodyShape, signed_area
 from squishy_env.physics.contacts import CONTACT_STAGES, point_in_polygon
 from squishy_env.physics.forces import FORCE_STAGES
+from squishy_env.physics.health import MAX_AUTO_SUBSTEPS, stable_substeps
 from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.model import Layout, Model
 from squishy_env.physics.world import World
@@ -31,7 +32,7 @@ MIN_POINT_SEPARATION = 1e-6
 
 _COMMON_BODY_KEYS = {
     "name", "builder", "mass", "stiffness", "damping", "restitution", "friction",
-    "velocity", "pinned",
+    "velocity", "pinned", "shape_stiffness", "area_floor",
 }  # fmt: skip
 _BUILDER_KEYS = {
     "rectangle": {"center", "size", "angle"},
@@ -40,8 +41,8 @@ _BUILDER_KEYS = {
     "polygon": {"vertices"},
 }
 _SCENE_KEYS = {
-    "dt", "substeps", "integrator", "gravity", "drag", "restitution_threshold",
-    "effects", "arena", "bodies", "statics",
+    "dt", "substeps", "auto_substeps", "integrator", "gravity", "drag",
+    "restitution_threshold", "effects", "arena", "bodies", "statics",
 }  # fmt: skip
 _ARENA_KEYS = {"width", "height", "wall_thickness", "restitution", "friction"}
 _STATIC_KEYS = {"name", "box", "polygon", "restitution", "friction"}
@@ -112,6 +113,23 @@ def _check_outline(where: str, loop: np.ndarray) -> None:
                 continue  # neighbours through the wrap-around
             if _segments_cross(loop[a], loop[(a + 1) % n], loop[b], loop[(b + 1) % n]):
                 raise ValueError(f"{where}: outline crosses itself (edges {a} and {b})")
+
+
+def _check_points(where: str, shape: BodyShape) -> None:
+    """Refuse coincident points anywhere in a body (not only on its outline) and
+    springs of zero rest length: neither has a direction to push along."""
+    points = shape.points
+    gaps = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    gaps[np.diag_indices(len(points))] = np.inf
+    if gaps.min() < MIN_POINT_SEPARATION:
+        i, j = sorted(np.unravel_index(np.argmin(gaps), gaps.shape))
+        raise ValueError(f"{where}: points {i} and {j} coincide (closer than "
+                         f"{MIN_POINT_SEPARATION:g} m)")  # fmt: skip
+    if len(shape.springs):
+        lengths = np.linalg.norm(points[shape.springs[:, 1]] - points[shape.springs[:, 0]], axis=1)
+        if lengths.min() < MIN_POINT_SEPARATION:
+            a, b = shape.springs[np.argmin(lengths)]
+            raise ValueError(f"{where}: spring between points {a} and {b} has zero length")
 
 
 def _segments_cross(p1, p2, q1, q2) -> bool:
@@ -188,6 +206,7 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
         raise ValueError(f"{where}.{required}: required for builder {builder!r}")
     shape = _build_shape(where, spec)
     _check_outline(f"{where} outline", shape.points[shape.outline])
+    _check_points(where, shape)
     mass = _number(f"{where}.mass", spec.get("mass", 1.0), low=0.0, low_open=True)
     pinned = spec.get("pinned", [])
     if not isinstance(pinned, list) or any(
@@ -219,6 +238,11 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
         "friction": _number(f"{where}.friction", spec.get("friction", DEFAULT_FRICTION), low=0.0),
         "velocity": _vector(f"{where}.velocity", spec.get("velocity", [0.0, 0.0])),
         "pinned": pinned,
+        "shape_stiffness": _number(
+            f"{where}.shape_stiffness", spec.get("shape_stiffness", 0.0), low=0.0
+        ),
+        "area_floor": _number(f"{where}.area_floor", spec.get("area_floor", 0.0), low=0.0, high=0.9)
+        * signed_area(shape.points[shape.outline]),
         "gas": gas,
         "min_area": min_area,
     }
@@ -283,7 +307,11 @@ class Scene:
         _check_keys("scene", spec, _SCENE_KEYS)
         self.spec = dict(spec)
         self.dt = _number("dt", spec.get("dt", 1.0 / 60.0), low=0.0, low_open=True)
-        self.substeps = _integer("substeps", spec.get("substeps", 8), low=1)
+        self.requested_substeps = _integer("substeps", spec.get("substeps", 8), low=1)
+        """The substeps the scene asked for."""
+        self.auto_substeps = spec.get("auto_substeps", True)
+        if not isinstance(self.auto_substeps, bool):
+            raise ValueError(f"auto_substeps: must be true or false, got {self.auto_substeps!r}")
         self.integrator = spec.get("integrator", "semi_implicit_euler")
         if not isinstance(self.integrator, str) or self.integrator not in INTEGRATORS:
             raise ValueError(
@@ -320,6 +348,31 @@ class Scene:
         if len(set(names)) != len(names):
             raise ValueError(f"bodies: names must be unique, got {names}")
         self.effects = self._effects(spec.get("effects"))
+        self.substeps = self._stable_substeps()
+        """The substeps a step runs: the requested ones, or more if `auto_substeps`
+        found them unstable for the scene's stiffest mode (see `health.py`)."""
+
+    def _stable_substeps(self) -> int:
+        """`requested_substeps`, raised to the fewest that are stable when
+        `auto_substeps` is on; a `ValueError` saying what is needed when it is off."""
+        model, layout = self.model()
+        needed, report = stable_substeps(
+            model, layout, self.effects, self.integrator, self.dt, self.requested_substeps
+        )
+        if needed == self.requested_substeps:
+            return needed
+        if needed > MAX_AUTO_SUBSTEPS:
+            raise ValueError(
+                f"substeps: {report}; no substep count up to {MAX_AUTO_SUBSTEPS} is stable "
+                "with this integrator: use integrator 'implicit_euler' or softer springs"
+            )
+        if not self.auto_substeps:
+            h = self.dt / needed
+            raise ValueError(
+                f"substeps: {report}; it needs substeps >= {needed} (a substep of at most "
+                f"{h:.3g} s), a stiff integrator ('implicit_euler'), or auto_substeps: true"
+            )
+        return needed
 
     def _effects(self, declared: Any) -> tuple[str, ...]:
         """The effects the scene calls for; inferred from its contents when not declared."""
@@ -327,8 +380,10 @@ class Scene:
             "gravity": bool(np.any(self.gravity != 0.0)),
             "springs": any(len(b["shape"].springs) for b in self.bodies),
             "pressure": any(b["gas"] > 0 for b in self.bodies),
+            "shape_matching": any(b["shape_stiffness"] > 0 for b in self.bodies),
             "drag": self.drag > 0,
             "control": False,
+            "area_floor": any(b["area_floor"] > 0 for b in self.bodies),
             "static_contacts": bool(self.statics),
             "body_contacts": len(self.bodies) > 1,
         }
@@ -345,6 +400,8 @@ class Scene:
                 raise ValueError(f"effects: unknown effect {name!r}; valid effects: {valid}")
         needs = {
             "pressure": ("pressure", "no body is a pressure_ring"),
+            "shape_matching": ("shape_matching", "no body has a shape_stiffness > 0"),
+            "area_floor": ("area_floor", "no body has an area_floor > 0"),
             "drag": ("drag", "drag is 0"),
             "static_contacts": ("static_contacts", "the scene has no static colliders"),
             "body_contacts": ("body_contacts", "the scene has only one body"),
@@ -360,12 +417,14 @@ class Scene:
         """The fixed arrays and bookkeeping of this scene."""
         positions, velocities, inv_masses, masses = [], [], [], []
         springs, rest, stiffness, damping = [], [], [], []
+        rest_offsets = []
         point_ranges, outline_ranges, outline = [], [], []
         offset = 0
         for body in self.bodies:
             shape: BodyShape = body["shape"]
             n = len(shape.points)
             positions.append(shape.points)
+            rest_offsets.append(shape.points - shape.points.mean(axis=0))
             body_velocities = np.tile(body["velocity"], (n, 1))
             inverse = np.full(n, 1.0 / body["point_mass"])
             inverse[body["pinned"]] = 0.0
@@ -408,6 +467,9 @@ class Scene:
             gravity=self.gravity.copy(),
             drag=self.drag,
             restitution_threshold=self.restitution_threshold,
+            body_shape_stiffness=np.array([b["shape_stiffness"] for b in self.bodies]),
+            body_area_floors=np.array([b["area_floor"] for b in self.bodies]),
+            point_rest_offsets=np.concatenate(rest_offsets),
         )
         layout = Layout(
             body_names=tuple(b["name"] for b in self.bodies),

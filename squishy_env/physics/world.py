@@ -22,6 +22,12 @@ from squishy_env.physics.contacts import (
     resolve_contacts,
 )
 from squishy_env.physics.forces import FORCE_STAGES
+from squishy_env.physics.health import (
+    energies,
+    health_figures,
+    world_is_finite,
+    world_penetration,
+)
 from squishy_env.physics.integrators import SCRATCH_SLOTS, integrate, integrator_code
 from squishy_env.physics.model import Layout, Model
 from squishy_env.physics.state import State
@@ -42,6 +48,7 @@ class Programs(NamedTuple):
 def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     """Advance world `w` by `substeps` substeps of `h` seconds."""
     for _ in range(substeps):
+        work.substep_start_positions[w][:] = x[w]
         work.substep_start_velocities[w][:] = v[w]
         integrate(
             programs.integrator,
@@ -57,16 +64,31 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
         work.contact_counts[w] = resolve_contacts(
             programs.contacts,
             x[w],
+            work.substep_start_positions[w],
             v[w],
             work.substep_start_velocities[w],
             m,
             work.static_vertices[w],
             work.static_boxes[w],
             work.loops[w],
+            work.start_loops[w],
             work.body_boxes[w],
             work.contact_ints[w],
             work.contact_floats[w],
+            h,
         )
+    # Health after the step, for free (no second call from Python).
+    depth = 0.0
+    if world_is_finite(x[w], v[w]):
+        depth = world_penetration(
+            x[w],
+            m,
+            work.static_vertices[w],
+            work.static_boxes[w],
+            work.loops[w],
+            work.body_boxes[w],
+        )
+    work.penetration[w] = depth
 
 
 @njit(cache=True)
@@ -89,6 +111,8 @@ class Workspace(NamedTuple):
     """N, (worlds, points, 2): the force buffer."""
     scratch: np.ndarray
     """(worlds, SCRATCH_SLOTS, points, 2): integrator work space."""
+    substep_start_positions: np.ndarray
+    """m, (worlds, points, 2): positions before the substep, for continuous detection."""
     substep_start_velocities: np.ndarray
     """m/s, (worlds, points, 2): velocities before the substep, for restitution."""
     static_vertices: np.ndarray
@@ -98,10 +122,13 @@ class Workspace(NamedTuple):
     # The contact stages' arrays, flat here because numba's parallel loop does not
     # take nested tuples; see `ContactBuffers` for their meaning.
     loops: np.ndarray
+    start_loops: np.ndarray
     body_boxes: np.ndarray
     contact_ints: np.ndarray
     contact_floats: np.ndarray
     contact_counts: np.ndarray
+    penetration: np.ndarray
+    """m, (worlds,): `health.world_penetration` after the last step."""
 
 
 class World:
@@ -154,14 +181,17 @@ class World:
         self.work = Workspace(
             forces=np.zeros(shape),
             scratch=np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
+            substep_start_positions=np.zeros(shape),
             substep_start_velocities=np.zeros(shape),
             static_vertices=np.tile(model.static_vertices, (num_worlds, 1, 1)),
             static_boxes=np.tile(model.static_boxes, (num_worlds, 1, 1)),
             loops=contacts.loops,
+            start_loops=contacts.start_loops,
             body_boxes=contacts.body_boxes,
             contact_ints=contacts.ints,
             contact_floats=contacts.floats,
             contact_counts=contacts.counts,
+            penetration=np.zeros(num_worlds),
         )
         self._advance = advance_parallel if num_worlds >= PARALLEL_MIN_WORLDS else advance_serial
 
@@ -170,8 +200,9 @@ class World:
         """The last substep's contacts per world (read-only for callers)."""
         w = self.work
         return ContactBuffers(
-            w.loops, w.body_boxes, w.contact_ints, w.contact_floats, w.contact_counts
-        )
+            w.loops, w.start_loops, w.body_boxes, w.contact_ints, w.contact_floats,
+            w.contact_counts,
+        )  # fmt: skip
 
     def static_polygon(self, world: int, collider: int) -> np.ndarray:
         """m, (k, 2): collider number `collider` as placed in world `world`."""
@@ -199,6 +230,39 @@ class World:
             np.tile(self.layout.initial_positions, tile),
             np.tile(self.layout.initial_velocities, tile),
         )
+
+    def health(self, state: State) -> dict[str, np.ndarray]:
+        """Health figures of every world, (worlds,) arrays, reported rather than printed:
+
+        - "finite": every position and velocity is finite;
+        - "max_penetration": m, the deepest any outline point lies inside a static
+          collider or another body (0 for a non-finite world);
+        - "inverted_bodies": how many bodies have an outline of signed area <= 0;
+        - "unstable": not finite, or some body inverted.
+        """
+        finite, depth, inverted = health_figures(
+            np.ascontiguousarray(state.positions),
+            np.ascontiguousarray(state.velocities),
+            self.model,
+            self.work.static_vertices,
+            self.work.static_boxes,
+        )
+        return {
+            "finite": finite,
+            "max_penetration": depth,
+            "inverted_bodies": inverted,
+            "unstable": ~finite | (inverted > 0),
+        }
+
+    @property
+    def penetration(self) -> np.ndarray:
+        """m, (worlds,): the deepest penetration at the end of the last `step` (0 before
+        the first step, and for a world whose state is not finite); see `health`."""
+        return self.work.penetration
+
+    def energy(self, state: State) -> dict[str, np.ndarray]:
+        """Mechanical energy of every world, J, (worlds,) arrays; see `health.energies`."""
+        return energies(self.model, self.stages, state.positions, state.velocities)
 
     def step(self, state: State, control: np.ndarray | None = None) -> None:
         """Advance `state` in place by `dt` seconds.

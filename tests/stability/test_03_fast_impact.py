@@ -1,0 +1,84 @@
+"""3. Fast impact: a blob at 30 and 100 m/s into the floor and into a thin platform.
+
+At 100 m/s a substep of 1/480 s moves a point 0.21 m, four times the platform's
+0.05 m: without continuous detection the blob tunnels through (it did before this
+suite, at 30 m/s too). Static contacts follow each point's path over the substep, and
+static corners are tested against bodies, so a thin platform neither lets points
+through nor slips between two of them.
+
+The default body survives 30 m/s impacts straight down, and 100 m/s into the floor, as
+it is. An oblique 30 m/s impact, or 100 m/s into the thin platform, leaves it with a
+local fold of its rim (a folded rim is an equilibrium of its springs): strict xfails.
+The recovery effects (an area floor against flattening, shape matching to restore the
+shape) make it survive every case.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from tests.stability.scenario import Run, blob, scene, slab
+
+PLATFORM = {"x": (3.0, 7.0), "bottom": 1.475, "top": 1.525}
+PROTECTED = {"shape_stiffness": 2000.0, "area_floor": 0.3}
+
+
+def _impact(speed: float, target: str, angle: float, **body) -> dict:
+    velocity = [speed * np.sin(angle), -speed * np.cos(angle)]
+    x = 5.0 - 1.5 * np.tan(angle)
+    statics = [slab("platform", (5.0, 1.5), (4.0, 0.05))] if target == "platform" else None
+    squishy = blob("squishy", (x, 3.0), velocity=velocity, **body)
+    return scene([squishy], statics=statics)
+
+
+def _run_and_check(run: Run, target: str) -> None:
+    """10 s with every per-step check, plus: no point ever passes from above the
+    platform to below it while within its width (a tunnel), nor is ever inside it; then
+    on (a body sent off at an angle rolls for a while) until it is at rest."""
+    side = np.zeros(run.model.num_points)  # +1 above, -1 below, 0 beside
+    for _ in range(600):
+        run.step()
+        if target != "platform":
+            continue
+        x = run.state.positions[0]
+        within = (x[:, 0] > PLATFORM["x"][0]) & (x[:, 0] < PLATFORM["x"][1])
+        now = np.where(x[:, 1] >= PLATFORM["top"], 1.0, 0.0)
+        now = np.where(x[:, 1] <= PLATFORM["bottom"], -1.0, now)
+        assert not (within & (now == 0.0)).any(), f"step {run.steps}: a point is inside"
+        assert not (within & (side * now < 0)).any(), f"step {run.steps}: a point tunnelled"
+        side = np.where(within, now, 0.0)
+    run.run_until_rest(3000)
+    run.assert_energy_bounded()
+    run.assert_at_rest_and_clean()
+
+
+FOLDS = (
+    "a plain ring blob (no shape matching) keeps a local fold of its rim after this "
+    "impact: the folded rim is an equilibrium of its springs"
+)
+
+
+@pytest.mark.parametrize(
+    ("speed", "target"),
+    [
+        (30.0, "floor"),
+        (30.0, "platform"),
+        (100.0, "floor"),
+        pytest.param(100.0, "platform", marks=pytest.mark.xfail(strict=True, reason=FOLDS)),
+    ],
+)
+def test_an_impact_straight_down_leaves_the_default_body_whole(speed, target):
+    _run_and_check(Run(_impact(speed, target, 0.0)), target)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.3])
+@pytest.mark.parametrize("target", ["floor", "platform"])
+@pytest.mark.parametrize("speed", [30.0, 100.0])
+def test_a_fast_impact_neither_tunnels_nor_breaks_a_protected_body(speed, target, angle):
+    _run_and_check(Run(_impact(speed, target, angle, **PROTECTED)), target)
+
+
+@pytest.mark.xfail(strict=True, reason=FOLDS)
+def test_an_oblique_30_m_s_impact_folds_the_plain_body():
+    _run_and_check(Run(_impact(30.0, "floor", 0.3)), "floor")

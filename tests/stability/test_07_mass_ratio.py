@@ -1,0 +1,41 @@
+"""7. Mass ratio 1:100: a heavy blob (100 kg) on a light one (1 kg).
+
+The heavy blob has 100 times the stiffness too (the same shape under its own weight).
+It lands on the light one, crushes it for a moment and rolls off; the light blob must
+come back whole and nothing may end inside anything. The light blob's springs (k =
+600 N/m) cannot take 100 times its weight: without help it is crushed flat and turns
+inside out (strict xfail). With shape matching it comes back. Held in a channel so
+that the heavy blob cannot roll off, the light one would have to carry the load for
+good: that is a crushing case (8).
+"""
+
+from __future__ import annotations
+
+import pytest
+
+from tests.stability.scenario import Run, blob, scene
+
+HEAVY = {"mass": 100.0, "stiffness": 60_000.0, "damping": 150.0}
+
+
+def _stack(light: dict) -> dict:
+    bodies = [blob("light", (5.0, 0.5 + 1e-3), **light), blob("heavy", (5.0, 1.6), **HEAVY)]
+    return scene(bodies)
+
+
+def test_a_heavy_blob_rolls_off_a_light_one():
+    run = Run(_stack({"shape_stiffness": 6000.0}))
+    run.run(600)
+    run.run_until_rest(3000)
+    run.assert_energy_bounded()
+    run.assert_at_rest_and_clean(max_speed=None)  # the heavy blob may still roll
+    assert run.area_ratio("light")[0] > 0.9  # it recovered once the load was gone
+
+
+@pytest.mark.xfail(
+    strict=True, reason="a plain 1 kg ring blob under 100 kg is crushed flat and inverts"
+)
+def test_a_plain_light_blob_survives_a_heavy_one():
+    run = Run(_stack({}))
+    run.run(600)
+    run.assert_at_rest_and_clean()

@@ -1,0 +1,79 @@
+"""8. Crushed: a blob squeezed between the floor and a heavy body, and between closing
+walls.
+
+When a point is squeezed so that it has no crossing to go back by, it leaves by the
+closest edge of the other body that faces its own body (for a static collider, the
+closest edge): a blob under a heavy box is pushed out sideways or down, never up
+through the box. Each blob has shape matching (it must carry many times its weight).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from squishy_env.physics.scene import Scene
+from tests.stability.scenario import Run, blob, box, scene, slab
+
+SQUISHY = {"shape_stiffness": 6000.0}
+
+
+SLOT = [slab("left", (4.2, 2.0), (0.5, 4.0)), slab("right", (5.8, 2.0), (0.5, 4.0))]
+"""Walls 1.1 m apart, so that the load cannot tip off the blob: a piston."""
+
+
+PISTON_THROUGH_BLOB = (
+    "a 100 kg piston sinks through a 1 kg blob held in a slot: with a mass ratio of 100 "
+    "the positional correction moves the blob's points, not the piston, and the blob's "
+    "points, squeezed with no crossing to go by, leave by its side edges and end above it"
+)
+
+
+@pytest.mark.parametrize(
+    "mass",
+    [
+        10.0,
+        30.0,
+        pytest.param(100.0, marks=pytest.mark.xfail(strict=True, reason=PISTON_THROUGH_BLOB)),
+    ],
+)
+def test_a_blob_under_a_heavy_box(mass):
+    bodies = [
+        blob("squishy", (5.0, 0.5 + 1e-3), **SQUISHY),
+        box("load", (5.0, 1.25), (1.04, 0.4), mass=mass, stiffness=500.0 * mass,
+            damping=mass, friction=0.1),
+    ]  # fmt: skip
+    run = Run(scene(bodies, statics=SLOT))
+    run.run(300)
+    run.run_until_rest(1200)
+    run.assert_energy_bounded()
+    run.assert_at_rest_and_clean()
+    # Squashed but carrying the box: the box rests on it, not on the floor.
+    load = run.state.positions[0, run.outlines[1]]
+    assert load[:, 1].min() > 0.1
+    assert 0.3 < run.area_ratio("squishy")[0] < 1.0
+
+
+def test_a_blob_between_closing_walls():
+    """Two heavy blocks on the floor pushed together by a constant force until the blob
+    between them (1 m wide) is squeezed into less than half its width."""
+    block = {"mass": 20.0, "stiffness": 20_000.0, "damping": 20.0, "friction": 0.2}
+    bodies = [
+        blob("squishy", (5.0, 0.5 + 1e-3), **SQUISHY),
+        box("left", (3.7, 0.3 + 1e-3), (1.6, 0.6), **block),
+        box("right", (6.3, 0.3 + 1e-3), (1.6, 0.6), **block),
+    ]
+    spec = scene(bodies, arena={"width": 10.0, "height": 7.5, "friction": 0.2})
+    run = Run({**spec, "effects": [*Scene(spec).effects, "control"]})
+    force = 600.0  # N on each block, inward
+    control = np.zeros_like(run.state.positions)
+    for name, sign in (("left", 1.0), ("right", -1.0)):
+        a, b = run.model.body_point_ranges[run.world.layout.body_index(name)]
+        control[0, a:b, 0] = sign * force / (b - a)
+    run.run(600, lambda _: control)
+    gap = run.centroid("right")[0, 0] - run.centroid("left")[0, 0] - 1.6
+    assert gap < 0.5, f"the walls closed to {gap:.2f} m only"
+    run.run_until_rest(1200, control=control)  # still pushing
+    run.assert_energy_bounded()
+    run.assert_at_rest_and_clean()
+    assert run.area_ratio("squishy")[0] > 0.3

@@ -1,0 +1,126 @@
+"""13. Property-based: random valid scene parameters and random actions at full force
+stay finite over a few thousand steps.
+
+Hypothesis draws the squishy's build (ring blob, balloon or box) and material, the
+step, the substeps and the integrator; every step each point gets a full-strength push
+(1.5 times the body's weight spread over its points, as SquishyDrop's full action) in
+a random direction. The run must stay finite, report finite health, and its energy
+must never grow beyond what the pushes put in.
+
+Bodies have some damping (at least 0.1 N s/m): an undamped, perfectly elastic body
+under random forcing heats up without bound, physically, until its deformation takes
+its stiffest mode past any explicit integrator's limit (the strict xfail below).
+The scenes ask for substeps of at most 1/120 s: `auto_substeps` checks the stiffest
+mode at rest (with a margin), and with one substep of 1/30 s a body driven far from its
+rest shape can leave that margin behind (the second strict xfail below).
+A drawn scene the build refuses (forward Euler on undamped springs: unstable at every
+step) is not a valid scene and is rejected. The energy bound is not asserted for
+implicit Euler past omega h = 1, where contacts add energy to the stiff springs (the
+strict xfails of scenarios 1 and 2).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, assume, given, settings
+from hypothesis import strategies as st
+
+from squishy_env.physics.health import body_modes
+from squishy_env.physics.integrators import INTEGRATORS
+from squishy_env.physics.scene import Scene
+from tests.stability.scenario import Run, scene
+
+STEPS = 2000
+MAX_REQUESTED_SUBSTEP = 1 / 120
+"""s: the largest substep a drawn scene asks for (auto_substeps may make it smaller)."""
+
+
+@st.composite
+def squishy(draw) -> dict:
+    kind = draw(st.sampled_from(["ring_blob", "pressure_ring", "rectangle"]))
+    body = {
+        "name": "squishy",
+        "builder": kind,
+        "center": [5.0, draw(st.floats(1.0, 5.5))],
+        "mass": draw(st.floats(0.1, 10.0)),
+        "stiffness": draw(st.floats(50.0, 5000.0)),
+        "damping": draw(st.floats(0.1, 10.0)),
+        "restitution": draw(st.floats(0.0, 1.0)),
+        "friction": draw(st.floats(0.0, 1.5)),
+        "velocity": [draw(st.floats(-10.0, 10.0)), draw(st.floats(-10.0, 10.0))],
+        "shape_stiffness": draw(st.sampled_from([0.0, 500.0, 3000.0])),
+        "area_floor": draw(st.sampled_from([0.0, 0.2])),
+    }
+    if kind == "rectangle":
+        body["size"] = [draw(st.floats(0.2, 1.5)), draw(st.floats(0.2, 1.5))]
+        body["angle"] = draw(st.floats(-3.0, 3.0))
+    else:
+        body["radius"] = draw(st.floats(0.2, 0.9))
+        body["points"] = draw(st.integers(6, 32))
+    if kind == "pressure_ring":
+        body["pressure"] = draw(st.floats(5.0, 200.0))
+    return body
+
+
+@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(
+    body=squishy(),
+    dt=st.sampled_from([1 / 30, 1 / 60, 1 / 120]),
+    substeps=st.integers(1, 8),
+    integrator=st.sampled_from(sorted(INTEGRATORS)),
+    seed=st.integers(0, 2**32 - 1),
+)
+def test_random_scenes_under_random_full_force_stay_finite(body, dt, substeps, integrator, seed):
+    _random_full_force(body, dt, substeps, integrator, seed)
+
+
+def _random_full_force(body, dt, substeps, integrator, seed, check_domain=True):
+    if check_domain:
+        assume(dt / substeps <= MAX_REQUESTED_SUBSTEP)
+    spec = scene([body], dt=dt, substeps=substeps, integrator=integrator)
+    try:
+        spec["effects"] = [*Scene(spec).effects, "control"]
+    except ValueError as error:
+        assert "no substep count up to" in str(error), error
+        assume(False)
+    run = Run(spec, check_inversion=False)  # full force may fold a soft body: allowed
+    model = run.model
+    rng = np.random.default_rng(seed)
+    full = 1.5 * model.point_masses.sum() * 9.81 / model.num_points
+    for _ in range(STEPS):
+        direction = rng.normal(size=(1, model.num_points, 2))
+        direction /= np.linalg.norm(direction, axis=2, keepdims=True)
+        run.step(full * direction)  # finite state asserted every step
+    health = run.world.health(run.state)
+    assert health["finite"].all() and np.isfinite(health["max_penetration"]).all()
+    omega = max(m[0] for m in body_modes(model, run.world.layout, run.world.stages))
+    if integrator != "implicit_euler" or omega * run.world.substep <= 1.0:
+        run.assert_energy_bounded()
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="an undamped, perfectly elastic blob (k = 50 N/m) heated by random full-force "
+    "pushes for 2000 steps deforms until its stiffest mode passes symplectic Euler's "
+    "limit: the energy grows beyond the work done, then the state turns non-finite",
+)
+def test_an_undamped_elastic_blob_under_random_full_force():
+    body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1.0], "mass": 1.0,
+            "stiffness": 50.0, "damping": 0.0, "restitution": 1.0, "friction": 0.0,
+            "radius": 0.5, "points": 6}  # fmt: skip
+    _random_full_force(body, 1 / 30, 1, "semi_implicit_euler", 0, check_domain=False)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a heavily damped 6-point blob (k = 50 N/m, c = 3 N s/m) at one RK4 substep of "
+    "1/30 s is stable at rest (the auto_substeps check passes), but random full-force "
+    "pushes bunch its spokes until the damping along one direction doubles, past RK4's "
+    "limit: the state turns non-finite",
+)
+def test_a_damped_blob_at_one_large_substep_under_random_full_force():
+    body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1.0], "mass": 1.0,
+            "stiffness": 50.0, "damping": 3.0, "restitution": 0.0, "friction": 0.0,
+            "radius": 0.5, "points": 6}  # fmt: skip
+    _random_full_force(body, 1 / 30, 1, "rk4", 0, check_domain=False)
