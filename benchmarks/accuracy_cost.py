@@ -1063,7 +1063,8 @@ def report(
         f"- Date: {datetime.datetime.now(datetime.timezone.utc):%Y-%m-%d %H:%M} UTC",
         f"- Command: `{shlex.join(['python', *sys.argv])}` (from the repository root)",
         f"- Code: {code}",
-        f"- Load average at the start: {loads[0]}; at the end: {loads[1]}",
+        f"- Load average at the start: {loads[0]}; at the end: {loads[1]} (the end "
+        "figure includes this run's own load: up to 2 threads)",
         f"- Runtime: {runtime:.0f} s. Timings: median of {repeats} round-robin runs of "
         "each scenario, 1 world, after an untimed warm-up step; 'wall ms / sim s' is "
         "wall milliseconds per simulated second (60 `World.step` calls), which includes "
