@@ -1,6 +1,6 @@
 """Headless recordings of SquishyDrop episodes as GIFs (rgb_array frames, Pillow).
 
-    python -m agents.video --policy heuristic|random|runs/NAME --episodes 3 --seed 0 --out x.gif
+python -m agents.video --policy heuristic|random|runs/NAME --episodes 3 --seed 0 --out x.gif
 """
 
 from __future__ import annotations

@@ -35,8 +35,17 @@ that large deformation brings, and for contacts, which are resolved after the
 integrator and add energy to a stiff body resolved near its stability limit."""
 MAX_AUTO_SUBSTEPS = 4096
 """Past this many substeps per step a scene is refused rather than sub-stepped."""
+CONTACT_OMEGA_H = 1.0
+"""An explicit integrator also keeps omega h at most this, whatever its own stability
+limit (symplectic Euler's is 2, RK4's 2.83): contacts are resolved after the integrator,
+and the elastic energy a contact's correction stores in the springs next to it is about
+(omega h)^2 times the point's kinetic energy, while the impact removes 1 - e^2 of it
+(a 6-point blob under RK4 at omega h = 2.1 gained 15 J in a 10 m/s impact). The bundled
+scenes are below it (the default blob: 0.92)."""
 GROWTH_TOLERANCE = 1e-9
 """A mode counts as stable while its amplification per substep is at most 1 + this."""
+EXPLICIT_ONLY = "explicit only"
+"""Marks the mode entry of the forces every integrator treats explicitly."""
 
 
 # --- the stable substep --------------------------------------------------------------
@@ -45,10 +54,14 @@ GROWTH_TOLERANCE = 1e-9
 def body_modes(
     model: Model, layout: Layout, effects: tuple[str, ...], integrator: str = ""
 ) -> list[tuple]:
-    """Per body: (omega, gamma_top, gamma_max), in rad/s and 1/s.
+    """Modes to check, (omega, gamma_top, gamma_max, body) in rad/s, 1/s and the body's
+    index: one per body, and one more for a body with pressure or shape matching.
 
     omega bounds the angular frequency of the body's stiffest mode, gamma_top is the
-    damping rate of that mode and gamma_max the largest damping rate of any mode.
+    damping rate of that mode and gamma_max the largest damping rate of any mode. The
+    extra entry is (omega of the pressure and shape-matching terms alone, 0, 0, body,
+    EXPLICIT_ONLY): those forces are not damped, and implicit Euler treats them
+    explicitly.
     """
     x = layout.initial_positions
     modes = []
@@ -56,7 +69,7 @@ def body_modes(
         start, stop = (int(v) for v in model.body_point_ranges[body])
         free = [p for p in range(start, stop) if model.point_inverse_masses[p] > 0.0]
         if not free:
-            modes.append((0.0, 0.0, 0.0))
+            modes.append((0.0, 0.0, 0.0, body))
             continue
         index = {p: 2 * k for k, p in enumerate(free)}
         size = 2 * len(free)
@@ -98,21 +111,33 @@ def body_modes(
         top = vectors[:, -1]
         gamma_top = float(top @ damping @ top)
         gamma_max = float(np.linalg.eigvalsh(damping)[-1])
-        if integrator == "forward_euler":
-            # Forward Euler also needs h gamma < 2 for an overdamped mode, and deformation
-            # turns the springs' damping too: take its every-configuration bound as well.
+        if integrator == "forward_euler" or gamma_top > 2.0 * np.sqrt(omega2):
+            # An overdamped stiffest mode (or any mode under forward Euler, which needs
+            # h gamma < 2 for them) is limited by its damping rather than its stiffness,
+            # and deformation turns the springs' damping too (bunched springs can double
+            # it): take the every-configuration (Gershgorin) bound for it.
             gamma_max = max(gamma_max, float(np.abs(damping).sum(axis=1).max()))
         w_max = float(model.point_inverse_masses[free].max())
+        extra = 0.0
         if "pressure" in effects and model.body_gas_constants[body] > 0.0:
             # Each rim point's pressure force changes by P / 2 per metre of each
             # neighbour's motion: at most 2 P w by Gershgorin, P at the area floor.
-            omega2 += 2.0 * model.body_gas_constants[body] / model.body_min_areas[body] * w_max
+            undamped = 2.0 * model.body_gas_constants[body] / model.body_min_areas[body] * w_max
+            omega2 += undamped
+            extra += undamped
         if "shape_matching" in effects and model.body_shape_stiffness[body] > 0.0:
             # F_i = k (m_i / M)(g_i - x_i): rate k / M per point, twice that with the
             # goal's rotation as a bound.
             mass = float(model.point_masses[start:stop].sum())
-            omega2 += 2.0 * model.body_shape_stiffness[body] / mass
-        modes.append((float(np.sqrt(omega2)), max(gamma_top, 0.0), max(gamma_max, 0.0)))
+            undamped = 2.0 * model.body_shape_stiffness[body] / mass
+            omega2 += undamped
+            extra += undamped
+        modes.append((float(np.sqrt(omega2)), max(gamma_top, 0.0), max(gamma_max, 0.0), body))
+        if extra > 0.0:
+            # Pressure and shape matching stiffen the body but nothing damps them: a
+            # mode they dominate can be all but undamped (which forward Euler, unstable
+            # for any undamped mode, cannot take at any step).
+            modes.append((float(np.sqrt(extra)), 0.0, 0.0, body, EXPLICIT_ONLY))
     return modes
 
 
@@ -179,11 +204,18 @@ def amplification(integrator: str, omega: float, gamma: float, h: float) -> floa
 
 
 def _stable(integrator: str, modes: list[tuple], h: float) -> bool:
-    for omega, gamma_top, gamma_max in modes:
+    for omega, gamma_top, gamma_max, _, *kind in modes:
         if omega == 0.0:
             continue
+        if integrator != "implicit_euler" and omega * h > CONTACT_OMEGA_H:
+            return False
+        method = integrator
+        if kind == [EXPLICIT_ONLY] and integrator == "implicit_euler":
+            # Implicit Euler treats only the springs implicitly; pressure and shape
+            # matching enter as in symplectic Euler (v += a h, x += v h).
+            method = "semi_implicit_euler"
         for gamma in {gamma_top, gamma_max}:
-            if amplification(integrator, omega / SAFETY, gamma, h) > 1.0 + GROWTH_TOLERANCE:
+            if amplification(method, omega / SAFETY, gamma, h) > 1.0 + GROWTH_TOLERANCE:
                 return False
     return True
 
@@ -203,7 +235,7 @@ def stable_substeps(
     modes = body_modes(model, layout, effects, integrator)
     worst = int(np.argmax([m[0] for m in modes])) if modes else 0
     omega = modes[worst][0] if modes else 0.0
-    name = layout.body_names[worst] if layout.body_names else "?"
+    name = layout.body_names[modes[worst][3]] if modes and layout.body_names else "?"
     h = dt / requested
     report = (
         f"{requested} substep{'s' if requested != 1 else ''} of dt = {dt:.4g} s (h = {h:.3g} s) "

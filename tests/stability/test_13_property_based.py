@@ -9,14 +9,14 @@ must never grow beyond what the pushes put in.
 
 Bodies have some damping (at least 0.1 N s/m): an undamped, perfectly elastic body
 under random forcing heats up without bound, physically, until its deformation takes
-its stiffest mode past any explicit integrator's limit (the strict xfail below).
-The scenes ask for substeps of at most 1/120 s: `auto_substeps` checks the stiffest
-mode at rest (with a margin), and with one substep of 1/30 s a body driven far from its
-rest shape can leave that margin behind (the second strict xfail below).
-A drawn scene the build refuses (forward Euler on undamped springs: unstable at every
+its stiffest mode past any explicit integrator's limit (the strict xfail below). A
+drawn scene the build refuses (forward Euler on undamped forces: unstable at every
 step) is not a valid scene and is rejected. The energy bound is not asserted for
 implicit Euler past omega h = 1, where contacts add energy to the stiff springs (the
-strict xfails of scenarios 1 and 2).
+strict xfails of scenarios 1 and 2). The examples are derandomized, so the default run
+is the same every time; runs with many more examples (150) have found nearly elastic
+(e ~ 0.95), lightly damped stiff boxes whose energy grows at impact beyond the bound
+(docs/stability.md, limitations), and nothing else.
 """
 
 from __future__ import annotations
@@ -32,8 +32,6 @@ from squishy_env.physics.scene import Scene
 from tests.stability.scenario import Run, scene
 
 STEPS = 2000
-MAX_REQUESTED_SUBSTEP = 1 / 120
-"""s: the largest substep a drawn scene asks for (auto_substeps may make it smaller)."""
 
 
 @st.composite
@@ -63,14 +61,12 @@ def squishy(draw) -> dict:
     return body
 
 
-@pytest.mark.xfail(
-    strict=False,
-    reason="known failures hypothesis finds in some runs: the automatic stable-step "
-    "estimate uses symplectic Euler's limit and ignores spring damping, so forward Euler "
-    "(unstable for any undamped mode) and explicit steps on heavily damped light bodies "
-    "can gain energy or blow up under random full-force pushes",
+@settings(
+    max_examples=15,
+    deadline=None,
+    derandomize=True,
+    suppress_health_check=[HealthCheck.too_slow],
 )
-@settings(max_examples=15, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(
     body=squishy(),
     dt=st.sampled_from([1 / 30, 1 / 60, 1 / 120]),
@@ -82,9 +78,7 @@ def test_random_scenes_under_random_full_force_stay_finite(body, dt, substeps, i
     _random_full_force(body, dt, substeps, integrator, seed)
 
 
-def _random_full_force(body, dt, substeps, integrator, seed, check_domain=True):
-    if check_domain:
-        assume(dt / substeps <= MAX_REQUESTED_SUBSTEP)
+def _random_full_force(body, dt, substeps, integrator, seed):
     spec = scene([body], dt=dt, substeps=substeps, integrator=integrator)
     try:
         spec["effects"] = [*Scene(spec).effects, "control"]
@@ -116,18 +110,15 @@ def test_an_undamped_elastic_blob_under_random_full_force():
     body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1.0], "mass": 1.0,
             "stiffness": 50.0, "damping": 0.0, "restitution": 1.0, "friction": 0.0,
             "radius": 0.5, "points": 6}  # fmt: skip
-    _random_full_force(body, 1 / 30, 1, "semi_implicit_euler", 0, check_domain=False)
+    _random_full_force(body, 1 / 30, 1, "semi_implicit_euler", 0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a heavily damped 6-point blob (k = 50 N/m, c = 3 N s/m) at one RK4 substep of "
-    "1/30 s is stable at rest (the auto_substeps check passes), but random full-force "
-    "pushes bunch its spokes until the damping along one direction doubles, past RK4's "
-    "limit: the state turns non-finite",
-)
 def test_a_damped_blob_at_one_large_substep_under_random_full_force():
+    # Found by this test: stable at rest, its overdamped stiffest mode went past RK4's
+    # limit once the pushes bunched its spokes (the damping along one direction doubled).
+    # The stable-step check now takes the every-configuration damping bound for an
+    # overdamped mode.
     body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1.0], "mass": 1.0,
             "stiffness": 50.0, "damping": 3.0, "restitution": 0.0, "friction": 0.0,
             "radius": 0.5, "points": 6}  # fmt: skip
-    _random_full_force(body, 1 / 30, 1, "rk4", 0, check_domain=False)
+    _random_full_force(body, 1 / 30, 1, "rk4", 0)
