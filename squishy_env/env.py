@@ -126,7 +126,8 @@ class SquishyDropEnv(gym.Env):
     `info`: `is_success` (settled on the pad with a touchdown speed of at most
     2 m/s), `landing_error` (m, centroid to pad centre), `impact_speed` (m/s, centroid
     speed at first touchdown), `touched_down`, `peak_strain` (largest relative spring
-    stretch so far) and `physics_unstable`.
+    stretch so far), `physics_unstable` and `max_penetration` (m, the deepest any point
+    is inside a collider or another body after the step).
 
     ## Arguments
 
