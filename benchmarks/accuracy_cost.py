@@ -53,7 +53,7 @@ from physics_throughput import cpu_name
 from squishy_env.physics.forces import outline_areas
 from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.model import Layout, Model
-from squishy_env.physics.scene import load_scene
+from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.state import State
 from squishy_env.physics.world import World
 
@@ -598,6 +598,11 @@ def blob_rows(repeats: int) -> tuple[list[Row], dict]:
             errors = [e if math.isfinite(e) else math.inf for e in errors]
             impact_world = build_world(blob_spec(method, n, impact=True))
             impact = blob_health(impact_world, record(impact_world, impact_frames), 1.0)
+            # What the env would run: `Scene.build` raises the substeps it finds unsafe.
+            try:
+                accepted = Scene(blob_spec(method, n)).substeps == n
+            except ValueError:  # no count is stable with this integrator
+                accepted = False
             rows.append(
                 Row(
                     method,
@@ -609,6 +614,7 @@ def blob_rows(repeats: int) -> tuple[list[Row], dict]:
                         "shape": shape if math.isfinite(shape) else math.inf,
                         "health": health,
                         "impact": impact,
+                        "build_accepts": accepted,
                     },
                 )
             )
@@ -802,6 +808,7 @@ def meets(row: Row, times: tuple[float, ...]) -> bool:
     return (
         row.stable
         and row.extra["impact"]["stable"]
+        and row.extra["build_accepts"]
         and all(errors[t] < CRITERION_ERROR for t in times)
     )
 
@@ -812,8 +819,9 @@ def blob_table(rows: list[Row]) -> list[str]:
     lines = [
         f"| integrator | substeps | {heads} | rest shape error | wall ms / sim s "
         f"| {BATCH_WORLDS} worlds: wall ms / sim s / world "
-        "| drop stable | 10 m/s impact stable | meets criterion | meets loose | Pareto |",
-        "|---|---:|" + "---:|" * len(BLOB_TIMES) + "---:|---:|---:|---|---|---|---|---|",
+        "| drop stable | 10 m/s impact stable | build accepts | meets criterion "
+        "| meets loose | Pareto |",
+        "|---|---:|" + "---:|" * len(BLOB_TIMES) + "---:|---:|---:|---|---|---|---|---|---|",
     ]
     for r in rows:
         errors = " | ".join(fmt(e) for e in r.extra["errors"])
@@ -821,6 +829,7 @@ def blob_table(rows: list[Row]) -> list[str]:
             f"| {r.method} | {r.substeps} | {errors} | {fmt(r.extra['shape'])} | {ms(r)} "
             f"| {1e3 * r.extra['batch_cost']:.2f} "
             f"| {yes(r.stable)} | {yes(r.extra['impact']['stable'])} "
+            f"| {yes(r.extra['build_accepts'])} "
             f"| {'yes' if meets(r, CRITERION_TIMES) else ''} "
             f"| {'yes' if meets(r, LOOSE_TIMES) else ''} | {'*' if id(r) in front else ''} |"
         )
@@ -1030,7 +1039,10 @@ def criterion_text() -> str:
         "touchdown (which the reward scores) happens where it physically would. (2) "
         f"Stability: the default drop and a {IMPACT_SPEED:g} m/s floor impact (faster "
         "than any touchdown the task rewards) stay finite, never turn the outline inside "
-        "out, gain no energy over the run and settle. Cost: wall time per simulated "
+        "out, gain no energy over the run and settle, and (3) `Scene.build` runs it as "
+        "asked: its stable-step check (`health.stable_substeps`, which also keeps omega h "
+        "<= 1 for explicit integrators because contacts store energy in stiff springs) "
+        "does not raise the substeps. Cost: wall time per simulated "
         f"second per world in a batch of {BATCH_WORLDS} worlds (the PPO config's n_envs); "
         "the 1-world figure is given too. The looser variant asks for 1 cm at 1 s only "
         "(free fall: it rewards exactness in flight and ignores the landing)."
@@ -1215,7 +1227,8 @@ def report(
 def summary_lines(results: dict, modes: dict) -> list[str]:
     blob = results["blob"]
     by_key = {(r.method, r.substeps): r for r in blob}
-    current = by_key[("semi_implicit_euler", 8)]
+    default = load_scene("default").spec
+    current = by_key[(default["integrator"], default["substeps"])]
 
     def cost(r: Row) -> float:
         return r.extra["batch_cost"]

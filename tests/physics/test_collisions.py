@@ -2,11 +2,14 @@
 
 from __future__ import annotations
 
+import copy
+
 import numpy as np
 import pytest
 
 from squishy_env.physics import load_scene
 from squishy_env.physics.contacts import C_DEPTH
+from squishy_env.physics.scene import Scene
 from tests.physics import helpers as H
 
 # --- two bodies colliding in free space ---------------------------------------------------
@@ -242,8 +245,27 @@ def test_default_blob_settles_on_the_floor():
             assert x[rim, 1].min() < 1e-3  # touching the floor, not hovering
 
 
-def test_default_blob_at_rest_reports_no_spurious_point_velocities():
-    world = load_scene("default").build(1)
+REPORTED_VELOCITY_BIAS = pytest.mark.xfail(
+    strict=True,
+    reason="the second force evaluation (Verlet's second kick, RK4's later stages) sees "
+    "the rim before the contact stage corrects it, so at rest the hub reports about "
+    "2 cm/s downward (of the order of g h) with no motion to show for it; needs the "
+    "contacts inside the integrator",
+)
+
+
+@pytest.mark.parametrize(
+    "integrator",
+    [
+        "semi_implicit_euler",
+        pytest.param("velocity_verlet", marks=REPORTED_VELOCITY_BIAS),
+        pytest.param("rk4", marks=REPORTED_VELOCITY_BIAS),
+    ],
+)
+def test_default_blob_at_rest_reports_no_spurious_point_velocities(integrator):
+    spec = copy.deepcopy(load_scene("default").spec)
+    spec["integrator"] = integrator
+    world = Scene(spec).build(1)
     state = world.initial_state()
     H.run(world, state, round(8.0 / world.dt))
     for _ in range(round(2.0 / world.dt)):
