@@ -1278,6 +1278,13 @@ def summary_lines(results: dict, modes: dict) -> list[str]:
         f"The current default is {describe(current)}: {verdict(current)}.",
         "",
     ]
+    article = by_key[("semi_implicit_euler", 8)]
+    if article is not current:
+        lines += [
+            f"The article's method at the same step, {describe(article)}: {verdict(article)}; "
+            f"the default costs {cost(current) / cost(article):.2f}x as much (batched).",
+            "",
+        ]
     if passing:
         lines += [
             "Meet the criterion, cheapest first (batched cost): "
@@ -1285,8 +1292,12 @@ def summary_lines(results: dict, modes: dict) -> list[str]:
             + ".",
             "",
             f"**Recommendation: {describe(passing[0])}**, the cheapest that meets the "
-            f"criterion: {cost(passing[0]) / cost(current):.2f}x the current default's "
-            "batched cost.",
+            + (
+                "criterion: the current default."
+                if passing[0] is current
+                else f"criterion: {cost(passing[0]) / cost(current):.2f}x the current "
+                "default's batched cost."
+            ),
         ]
     else:
         lines.append("No tested configuration meets the criterion.")
