@@ -262,6 +262,28 @@ def in_box(px: float, py: float, boxes: np.ndarray, k: int) -> bool:
 
 
 @njit(cache=True)
+def box_meets(xmin: float, ymin: float, xmax: float, ymax: float, boxes, k: int) -> bool:
+    """Whether the box (xmin, ymin, xmax, ymax) overlaps box k of `boxes` (n, 4)."""
+    return (
+        xmin <= boxes[k, 2] and boxes[k, 0] <= xmax and ymin <= boxes[k, 3] and boxes[k, 1] <= ymax
+    )
+
+
+@njit(cache=True)
+def swept_box(x: np.ndarray, x_start: np.ndarray, start: int, stop: int):
+    """Bounding box (xmin, ymin, xmax, ymax) of points start..stop-1 over the substep
+    (their start and end positions)."""
+    xmin = ymin = np.inf
+    xmax = ymax = -np.inf
+    for p in range(start, stop):
+        xmin = min(xmin, x[p, 0], x_start[p, 0])
+        ymin = min(ymin, x[p, 1], x_start[p, 1])
+        xmax = max(xmax, x[p, 0], x_start[p, 0])
+        ymax = max(ymax, x[p, 1], x_start[p, 1])
+    return xmin, ymin, xmax, ymax
+
+
+@njit(cache=True)
 def boxes_overlap(boxes: np.ndarray, a: int, b: int) -> bool:
     """Whether boxes a and b of `boxes` (n, 4) overlap."""
     return (
@@ -442,14 +464,18 @@ def collide_static(
     """
     push_cap = MAX_PUSH_OUT_SPEED * h
     for body in range(m.body_point_ranges.shape[0]):
-        for p in range(m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]):
-            for c in range(m.static_ranges.shape[0]):
+        first, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
+        xmin, ymin, xmax, ymax = swept_box(x, x_start, first, stop)
+        for c in range(m.static_ranges.shape[0]):
+            if not box_meets(xmin, ymin, xmax, ymax, boxes, c):
+                continue  # broadphase: no point of this body comes near collider c
+            polygon = vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
+            n = polygon.shape[0]
+            for p in range(first, stop):
                 sx, sy = x_start[p, 0], x_start[p, 1]
                 px, py = x[p, 0], x[p, 1]
                 if not segment_box_overlaps(sx, sy, px, py, boxes, c):
                     continue
-                polygon = vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
-                n = polygon.shape[0]
                 edge, _ = entry_edge(sx, sy, px, py, polygon, n)
                 if edge >= 0:
                     t, depth, nx, ny = edge_contact(px, py, polygon, n, edge)
@@ -472,15 +498,16 @@ def collide_static(
                     ints, floats, count, p, -1, -1, t, nx, ny, impulse, friction, weight, depth
                 )
     count = collide_static_vertices(
-        x, x_start, v, v_start, m, vertices, loop, start_loop, body_boxes, ints, floats, count
-    )
+        x, x_start, v, v_start, m, vertices, boxes, loop, start_loop, body_boxes, ints, floats,
+        count,
+    )  # fmt: skip
     return count
 
 
 @njit(cache=True)
 def collide_static_vertices(
-    x, x_start, v, v_start, m: Model, vertices, loop, start_loop, body_boxes, ints, floats,
-    count: int,
+    x, x_start, v, v_start, m: Model, vertices, boxes, loop, start_loop, body_boxes, ints,
+    floats, count: int,
 ) -> int:  # fmt: skip
     """Every static collider's vertices against every body's outline: a thin collider's
     corner that slips between two outline points is caught here (points against
@@ -491,42 +518,43 @@ def collide_static_vertices(
     for body in range(m.body_outline_ranges.shape[0]):
         t_start = m.body_outline_ranges[body, 0]
         n = 0
-        for q in range(vertices.shape[0]):
-            vx, vy = vertices[q, 0], vertices[q, 1]
-            if not in_box(vx, vy, body_boxes, body):
-                continue
-            if n == 0:
-                n = gather_outline(x, m, body, loop)
-                gather_outline(x_start, m, body, start_loop)
-            if not point_in_polygon(vx, vy, loop, n):
-                continue
-            edge = -1
-            if not point_in_polygon(vx, vy, start_loop, n):
-                edge = crossed_moving_edge(vx, vy, vx, vy, start_loop, loop, n)
-                if edge >= 0:
-                    t, depth, nx, ny = edge_contact(vx, vy, loop, n, edge)
-                    if depth < 0.0:
-                        edge = -1
-            if edge < 0:
-                edge, t, depth, nx, ny = closest_edge(vx, vy, loop, n)
-                if edge < 0:
+        for c in range(m.static_ranges.shape[0]):
+            if not box_meets(body_boxes[body, 0], body_boxes[body, 1], body_boxes[body, 2],
+                             body_boxes[body, 3], boxes, c):  # fmt: skip
+                continue  # broadphase: collider c is nowhere near this body
+            for q in range(m.static_ranges[c, 0], m.static_ranges[c, 1]):
+                vx, vy = vertices[q, 0], vertices[q, 1]
+                if not in_box(vx, vy, body_boxes, body):
                     continue
-            i = m.outline_points[t_start + edge]
-            j = m.outline_points[t_start + (edge + 1) % n]
-            c = 0
-            while m.static_ranges[c, 1] <= q:
-                c += 1
-            restitution = max(m.body_restitution[body], m.static_restitution[c])
-            friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
-            impulse, weight = resolve_contact(
-                x, v, v_start, m, -1, i, j, t, nx, ny, depth, restitution
-            )
-            count = record_contact(
-                ints, floats, count, -1, i, j, t, nx, ny, impulse, friction, weight, depth
-            )
-            for r, kr in ((i, edge), (j, (edge + 1) % n)):
-                loop[kr, 0] = x[r, 0]
-                loop[kr, 1] = x[r, 1]
+                if n == 0:
+                    n = gather_outline(x, m, body, loop)
+                    gather_outline(x_start, m, body, start_loop)
+                if not point_in_polygon(vx, vy, loop, n):
+                    continue
+                edge = -1
+                if not point_in_polygon(vx, vy, start_loop, n):
+                    edge = crossed_moving_edge(vx, vy, vx, vy, start_loop, loop, n)
+                    if edge >= 0:
+                        t, depth, nx, ny = edge_contact(vx, vy, loop, n, edge)
+                        if depth < 0.0:
+                            edge = -1
+                if edge < 0:
+                    edge, t, depth, nx, ny = closest_edge(vx, vy, loop, n)
+                    if edge < 0:
+                        continue
+                i = m.outline_points[t_start + edge]
+                j = m.outline_points[t_start + (edge + 1) % n]
+                restitution = max(m.body_restitution[body], m.static_restitution[c])
+                friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
+                impulse, weight = resolve_contact(
+                    x, v, v_start, m, -1, i, j, t, nx, ny, depth, restitution
+                )
+                count = record_contact(
+                    ints, floats, count, -1, i, j, t, nx, ny, impulse, friction, weight, depth
+                )
+                for r, kr in ((i, edge), (j, (edge + 1) % n)):
+                    loop[kr, 0] = x[r, 0]
+                    loop[kr, 1] = x[r, 1]
     return count
 
 

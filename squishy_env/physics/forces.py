@@ -176,6 +176,16 @@ def add_drag(v: np.ndarray, f: np.ndarray, m: Model) -> None:
 
 
 @njit(cache=True)
+def add_control(control: np.ndarray, f: np.ndarray) -> None:
+    """The external forces `control` (P, 2), N, e.g. an agent's actions."""
+    # A loop, not `f += control`: an array expression here kept numba from inlining
+    # the force program and made every substep several times slower.
+    for p in range(f.shape[0]):
+        f[p, 0] += control[p, 0]
+        f[p, 1] += control[p, 1]
+
+
+@njit(cache=True)
 def accumulate_forces(
     program: np.ndarray,
     x: np.ndarray,
@@ -185,7 +195,9 @@ def accumulate_forces(
     m: Model,
 ) -> None:
     """Overwrite `f` with the sum of the force stages listed in `program`."""
-    f[:] = 0.0
+    for p in range(f.shape[0]):
+        f[p, 0] = 0.0
+        f[p, 1] = 0.0
     for stage in program:
         if stage == GRAVITY:
             add_gravity(f, m)
@@ -198,4 +210,4 @@ def accumulate_forces(
         elif stage == SHAPE_MATCHING:
             add_shape_matching(x, f, m)
         elif stage == CONTROL:
-            f += control
+            add_control(control, f)

@@ -13,7 +13,9 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import carray, njit, prange, types
+from numba.core import cgutils
+from numba.extending import intrinsic
 
 from squishy_env.physics.contacts import (
     CONTACT_STAGES,
@@ -36,6 +38,62 @@ PARALLEL_MIN_WORLDS = 4
 """Below this many worlds the thread pool costs more than it saves."""
 
 
+# --- arrays without reference counts -------------------------------------------------
+# numba updates the reference count of every array a compiled function receives, on
+# entry and on exit, with an atomic instruction. The step's stages are many small
+# functions taking the 24 arrays of `Model`, so those updates were more than half of
+# a step's time (and, on shared arrays, made both threads contend). Inside a step the
+# arrays are therefore uncounted views: the same memory, without a reference count;
+# `World` and `State` own the arrays and outlive the call.
+
+
+@intrinsic
+def _address_as_pointer(typingctx, address):
+    def codegen(context, builder, signature, args):
+        return builder.inttoptr(args[0], cgutils.voidptr_t)
+
+    return types.voidptr(address), codegen
+
+
+@njit(cache=True)
+def uncounted(a):
+    """A view of the C-contiguous array `a` that numba does not reference-count."""
+    if not a.flags.c_contiguous:
+        raise ValueError("the step's arrays must be C-contiguous")
+    return carray(_address_as_pointer(a.ctypes.data), a.shape, a.dtype)
+
+
+@njit(cache=True)
+def uncounted_model(m):
+    """`m` with every array an uncounted view (tests check that no field is missed)."""
+    return Model(
+        uncounted(m.point_inverse_masses),
+        uncounted(m.point_masses),
+        uncounted(m.spring_points),
+        uncounted(m.spring_rest_lengths),
+        uncounted(m.spring_stiffness),
+        uncounted(m.spring_damping),
+        uncounted(m.body_point_ranges),
+        uncounted(m.body_outline_ranges),
+        uncounted(m.outline_points),
+        uncounted(m.body_restitution),
+        uncounted(m.body_friction),
+        uncounted(m.body_gas_constants),
+        uncounted(m.body_min_areas),
+        uncounted(m.static_vertices),
+        uncounted(m.static_ranges),
+        uncounted(m.static_boxes),
+        uncounted(m.static_restitution),
+        uncounted(m.static_friction),
+        uncounted(m.gravity),
+        m.drag,
+        m.restitution_threshold,
+        uncounted(m.body_shape_stiffness),
+        uncounted(m.body_area_floors),
+        uncounted(m.point_rest_offsets),
+    )
+
+
 class Programs(NamedTuple):
     """What one substep runs: codes from FORCE_STAGES, INTEGRATORS and CONTACT_STAGES."""
 
@@ -47,61 +105,52 @@ class Programs(NamedTuple):
 @njit(cache=True)
 def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     """Advance world `w` by `substeps` substeps of `h` seconds."""
+    xw, vw, fw = uncounted(x[w]), uncounted(v[w]), uncounted(work.forces[w])
+    start_x = uncounted(work.substep_start_positions[w])
+    start_v = uncounted(work.substep_start_velocities[w])
+    vertices, boxes = uncounted(work.static_vertices[w]), uncounted(work.static_boxes[w])
+    loop, start_loop = uncounted(work.loops[w]), uncounted(work.start_loops[w])
+    body_boxes, ints = uncounted(work.body_boxes[w]), uncounted(work.contact_ints[w])
+    floats, scratch = uncounted(work.contact_floats[w]), uncounted(work.scratch[w])
+    controls = uncounted(control[w])
+    forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
     for _ in range(substeps):
-        work.substep_start_positions[w][:] = x[w]
-        work.substep_start_velocities[w][:] = v[w]
-        integrate(
-            programs.integrator,
-            programs.forces,
-            x[w],
-            v[w],
-            control[w],
-            m,
-            work.forces[w],
-            work.scratch[w],
-            h,
-        )
+        start_x[:] = xw
+        start_v[:] = vw
+        integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, h)
         work.contact_counts[w] = resolve_contacts(
-            programs.contacts,
-            x[w],
-            work.substep_start_positions[w],
-            v[w],
-            work.substep_start_velocities[w],
-            m,
-            work.static_vertices[w],
-            work.static_boxes[w],
-            work.loops[w],
-            work.start_loops[w],
-            work.body_boxes[w],
-            work.contact_ints[w],
-            work.contact_floats[w],
-            h,
-        )
+            contacts, xw, start_x, vw, start_v, m, vertices, boxes, loop, start_loop,
+            body_boxes, ints, floats, h,
+        )  # fmt: skip
     # Health after the step, for free (no second call from Python).
     depth = 0.0
-    if world_is_finite(x[w], v[w]):
-        depth = world_penetration(
-            x[w],
-            m,
-            work.static_vertices[w],
-            work.static_boxes[w],
-            work.loops[w],
-            work.body_boxes[w],
-        )
+    if world_is_finite(xw, vw):
+        depth = world_penetration(xw, m, vertices, boxes, loop, body_boxes)
     work.penetration[w] = depth
 
 
 @njit(cache=True)
-def advance_serial(programs, substeps, h, x, v, control, m, work) -> None:
+def advance_serial(programs, substeps, h, x, v, control, model_fields, work_fields) -> None:
+    """Advance every world, one after another. `model_fields` and `work_fields` are the
+    fields of the `Model` and `Workspace` as plain tuples: numba checks the type of a
+    named tuple of many arrays on a slow path, a few microseconds per call."""
+    m, work = uncounted_model(Model(*model_fields)), Workspace(*work_fields)
     for w in range(x.shape[0]):
         advance_world(w, programs, substeps, h, x, v, control, m, work)
 
 
 @njit(cache=True, parallel=True)
-def advance_parallel(programs, substeps, h, x, v, control, m, work) -> None:
+def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> None:
     # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
     for w in prange(x.shape[0]):
         advance_world(w, programs, substeps, h, x, v, control, m, work)
+
+
+@njit(cache=True)
+def advance_parallel(programs, substeps, h, x, v, control, model_fields, work_fields) -> None:
+    """`advance_serial` with the worlds split over numba's threads."""
+    m, work = uncounted_model(Model(*model_fields)), Workspace(*work_fields)
+    _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
 
 
 class Workspace(NamedTuple):
@@ -194,6 +243,7 @@ class World:
             penetration=np.zeros(num_worlds),
         )
         self._advance = advance_parallel if num_worlds >= PARALLEL_MIN_WORLDS else advance_serial
+        self._model_fields, self._work_fields = tuple(model), tuple(self.work)
 
     @property
     def contacts(self) -> ContactBuffers:
@@ -276,6 +326,9 @@ class World:
                 f"state arrays must have shape {expected}, got positions "
                 f"{state.positions.shape} and velocities {state.velocities.shape}"
             )
+        for name, array in (("positions", state.positions), ("velocities", state.velocities)):
+            if array.dtype != np.float64 or not array.flags.c_contiguous:
+                raise ValueError(f"state {name} must be a C-contiguous float64 array")
         if control is None:
             control = self._zero_control
         else:
@@ -293,6 +346,6 @@ class World:
             state.positions,
             state.velocities,
             control,
-            self.model,
-            self.work,
+            self._model_fields,
+            self._work_fields,
         )

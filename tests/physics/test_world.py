@@ -15,7 +15,12 @@ from squishy_env.physics import Scene
 from squishy_env.physics.contacts import CONTACT_STAGES
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.integrators import INTEGRATORS
-from squishy_env.physics.world import PARALLEL_MIN_WORLDS, advance_parallel, advance_serial
+from squishy_env.physics.world import (
+    PARALLEL_MIN_WORLDS,
+    advance_parallel,
+    advance_serial,
+    uncounted_model,
+)
 from tests.physics import helpers as H
 
 
@@ -287,3 +292,31 @@ def test_place_static_moves_a_collider_in_one_world_only():
     lowest = state.positions[:, :, 1].min(axis=1)
     assert lowest[1] == pytest.approx(1.1, abs=2e-3)  # resting on the moved shelf's top
     assert lowest[0] < -1.0  # nothing under it: still falling
+
+
+def test_a_state_that_is_not_c_contiguous_float64_is_rejected():
+    world = H.build(_busy_scene(), num_worlds=2)
+    state = world.initial_state()
+    strided = np.asfortranarray(state.positions)
+    with pytest.raises(ValueError, match="positions must be a C-contiguous float64"):
+        world.step(type(state)(strided, state.velocities))
+    with pytest.raises(ValueError, match="velocities must be a C-contiguous float64"):
+        world.step(type(state)(state.positions, state.velocities.astype(np.float32)))
+
+
+def test_the_step_sees_every_model_field_unchanged():
+    # The step works on uncounted views of the model's arrays; a field left out of
+    # `uncounted_model` would silently take its default.
+    spec = _busy_scene()
+    spec["bodies"][0]["shape_stiffness"] = 300.0
+    spec["bodies"][1]["area_floor"] = 0.5
+    model = H.build(spec).model
+    views = uncounted_model(model)
+    assert type(views) is type(model)
+    for name in model._fields:
+        original, view = getattr(model, name), getattr(views, name)
+        if isinstance(original, np.ndarray):
+            assert np.shares_memory(original, view), name
+            np.testing.assert_array_equal(view, original, err_msg=name)
+        else:
+            assert view == original, name
