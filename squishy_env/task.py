@@ -187,6 +187,8 @@ class DropTask:
             potential=np.zeros(num_worlds),
             centroid_velocity=np.zeros((num_worlds, 2)),
             centroid=np.zeros((num_worlds, 2)),
+            landing_error=np.zeros(num_worlds),
+            success=np.zeros(num_worlds, dtype=np.bool_),
         )
         self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
 
@@ -239,10 +241,7 @@ class DropTask:
         Returns reward (N,) float64, terminated (N,) bool, and the info arrays (N,).
         """
         actions = np.clip(actions, -1.0, 1.0)
-        per_point = self.max_force / self.num_points
-        forces = actions.reshape(self.num_worlds, -1, 2) * per_point  # (N, 1 or n, 2)
-        self.control[:, self.points] = forces
-        self.control[:, self.points, 0] += (self.wind / self.num_points)[:, None]
+        write_control(actions, self.max_force, self.wind, self.squishy, self.control)
         self.world.step(self.state, self.control)
         judge_step(self.state.positions, self.state.velocities, actions, self.squishy,
                    self.pad_x, self.episodes)  # fmt: skip
@@ -253,8 +252,8 @@ class DropTask:
         """Per-world figures of the episode so far, (N,) each."""
         e = self.episodes
         return {
-            "is_success": self.success(),
-            "landing_error": self.landing_error(),
+            "is_success": e.success.copy(),
+            "landing_error": e.landing_error.copy(),
             "impact_speed": e.impact_speed.copy(),
             "touched_down": e.touched_down.copy(),
             "peak_strain": e.peak_strain.copy(),
@@ -277,21 +276,6 @@ class DropTask:
         total = self.control[:, self.points].sum(axis=1)
         total[:, 0] -= self.wind
         return total / self.max_force
-
-    def on_pad(self) -> np.ndarray:
-        """(N,) bool: the centroid is over the pad."""
-        return self.landing_error() <= PAD_WIDTH / 2
-
-    def landing_error(self) -> np.ndarray:
-        """m, (N,): horizontal distance of the centroid (its last finite place) from the
-        pad's centre."""
-        return np.abs(self.episodes.centroid[:, 0] - self.pad_x)
-
-    def success(self) -> np.ndarray:
-        """(N,) bool: settled this step on the pad after a gentle touchdown."""
-        e = self.episodes
-        gentle = e.impact_speed <= SAFE_IMPACT_SPEED
-        return e.settled & ~e.unstable & self.on_pad() & gentle
 
 
 # --- the compiled judge of a step ---------------------------------------------------
@@ -336,6 +320,11 @@ class Episodes(NamedTuple):
     """m/s, (N, 2)."""
     centroid: np.ndarray
     """m, (N, 2)."""
+    landing_error: np.ndarray
+    """m: horizontal distance of the centroid (its last finite place) from the pad's
+    centre."""
+    success: np.ndarray
+    """Settled this step on the pad after a touchdown of at most SAFE_IMPACT_SPEED."""
 
 
 @njit(cache=True)
@@ -395,6 +384,8 @@ def start_episodes(positions, velocities, mask, squishy: Squishy, pad_x, e: Epis
         e.centroid[w, 0], e.centroid[w, 1] = cx, cy
         e.centroid_velocity[w, 0], e.centroid_velocity[w, 1] = vx, vy
         e.potential[w] = potential(cx, cy, pad_x[w], squishy)
+        e.landing_error[w] = abs(cx - pad_x[w])
+        e.success[w] = False
 
 
 @njit(cache=True)
@@ -412,7 +403,7 @@ def judge_step(positions, velocities, actions, squishy: Squishy, pad_x, e: Episo
         e.unstable[w] = inverted or not finite
         if e.unstable[w]:
             e.reward[w] = OFF_PAD_PENALTY
-            e.settled[w] = False
+            e.settled[w] = e.success[w] = False
             e.peak_strain[w] = max(e.peak_strain[w], strain)
             continue
         first_touch = touching and not e.touched_down[w]
@@ -437,14 +428,32 @@ def judge_step(positions, velocities, actions, squishy: Squishy, pad_x, e: Episo
         reward -= CONTROL_COST * effort / actions.shape[1]
         if first_touch:
             reward -= IMPACT_PENALTY * min(e.impact_speed[w], MAX_TOUCHDOWN_SPEED)
+        e.landing_error[w] = abs(cx - pad_x[w])
+        on_pad = e.landing_error[w] <= PAD_WIDTH / 2
+        e.success[w] = e.settled[w] and on_pad and e.impact_speed[w] <= SAFE_IMPACT_SPEED
         if e.settled[w]:
-            if abs(cx - pad_x[w]) <= PAD_WIDTH / 2:
+            if on_pad:
                 reward += LANDING_BONUS * min(
                     max(1.0 - e.impact_speed[w] / MAX_IMPACT_SPEED, 0.0), 1.0
                 )
             else:
                 reward += OFF_PAD_PENALTY
         e.reward[w] = reward
+
+
+@njit(cache=True)
+def write_control(actions, max_force, wind, squishy: Squishy, control) -> None:
+    """The squishy's control forces, N, into `control` (N, P, 2) from `actions` in
+    [-1, 1]: (N, 2), one force shared by its points, or (N, 2 n), one per point; each
+    point gets its share of max_force (N) per axis, plus its share of the wind (N, (N,))."""
+    n = squishy.stop - squishy.start
+    per_point = max_force / n
+    shared = actions.shape[1] == 2
+    for w in range(actions.shape[0]):
+        for k in range(n):
+            a = 0 if shared else 2 * k
+            control[w, squishy.start + k, 0] = actions[w, a] * per_point + wind[w] / n
+            control[w, squishy.start + k, 1] = actions[w, a + 1] * per_point
 
 
 @njit(cache=True)
