@@ -393,6 +393,23 @@ def crossed_moving_edge(
 
 
 @njit(cache=True)
+def moving_edge_contact(sx, sy, px, py, start_loop, loop, n: int):
+    """Contact, found from the motion, of a point inside a moving outline at the end of
+    the substep: (started_inside, edge, t, depth, nx, ny). The edge is the one the
+    point crossed on its way from (sx, sy) to (px, py) while the outline moved from
+    `start_loop` to `loop`; -1 if the point started inside, crossed none, or is back in
+    front of the edge it crossed."""
+    started_inside = point_in_polygon(sx, sy, start_loop, n)
+    if not started_inside:
+        edge = crossed_moving_edge(sx, sy, px, py, start_loop, loop, n)
+        if edge >= 0:
+            t, depth, nx, ny = edge_contact(px, py, loop, n, edge)
+            if not depth < 0.0:  # else it is back in front of that edge
+                return started_inside, edge, t, depth, nx, ny
+    return started_inside, -1, 0.0, 0.0, 0.0, 0.0
+
+
+@njit(cache=True)
 def edge_contact(px: float, py: float, loop: np.ndarray, n: int, k: int):
     """Contact of point (px, py) with edge k of `loop[:n]`: (t, depth, nx, ny), t the
     clamped projection along the edge, n its outward unit normal and depth how far
@@ -531,13 +548,7 @@ def collide_static_vertices(
                     gather_outline(x_start, m, body, start_loop)
                 if not point_in_polygon(vx, vy, loop, n):
                     continue
-                edge = -1
-                if not point_in_polygon(vx, vy, start_loop, n):
-                    edge = crossed_moving_edge(vx, vy, vx, vy, start_loop, loop, n)
-                    if edge >= 0:
-                        t, depth, nx, ny = edge_contact(vx, vy, loop, n, edge)
-                        if depth < 0.0:
-                            edge = -1
+                _, edge, t, depth, nx, ny = moving_edge_contact(vx, vy, vx, vy, start_loop, loop, n)
                 if edge < 0:
                     edge, t, depth, nx, ny = closest_edge(vx, vy, loop, n)
                     if edge < 0:
@@ -594,14 +605,9 @@ def collide_bodies(
                 if not point_in_polygon(px, py, loop, n):
                     continue
                 sx, sy = x_start[p, 0], x_start[p, 1]
-                started_inside = point_in_polygon(sx, sy, start_loop, n)
-                edge = -1
-                if not started_inside:
-                    edge = crossed_moving_edge(sx, sy, px, py, start_loop, loop, n)
-                    if edge >= 0:
-                        t, depth, nx, ny = edge_contact(px, py, loop, n, edge)
-                        if depth < 0.0:
-                            edge = -1
+                started_inside, edge, t, depth, nx, ny = moving_edge_contact(
+                    sx, sy, px, py, start_loop, loop, n
+                )
                 if edge < 0:
                     edge, t, depth, nx, ny = escape_edge(px, py, loop, n, ux, uy)
                     if edge < 0:
