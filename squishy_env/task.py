@@ -442,7 +442,9 @@ def judge_step(positions, velocities, actions, squishy: Squishy, pad_x, e: Episo
 
 
 @njit(cache=True)
-def write_control(actions, max_force, wind, squishy: Squishy, control) -> None:
+def write_control(
+    actions: np.ndarray, max_force: float, wind: np.ndarray, squishy: Squishy, control: np.ndarray
+) -> None:
     """The squishy's control forces, N, into `control` (N, P, 2) from `actions` in
     [-1, 1]: (N, 2), one force shared by its points, or (N, 2 n), one per point; each
     point gets its share of max_force (N) per axis, plus its share of the wind (N, (N,))."""

@@ -262,7 +262,9 @@ def in_box(px: float, py: float, boxes: np.ndarray, k: int) -> bool:
 
 
 @njit(cache=True)
-def box_meets(xmin: float, ymin: float, xmax: float, ymax: float, boxes, k: int) -> bool:
+def box_meets(
+    xmin: float, ymin: float, xmax: float, ymax: float, boxes: np.ndarray, k: int
+) -> bool:
     """Whether the box (xmin, ymin, xmax, ymax) overlaps box k of `boxes` (n, 4)."""
     return (
         xmin <= boxes[k, 2] and boxes[k, 0] <= xmax and ymin <= boxes[k, 3] and boxes[k, 1] <= ymax
@@ -270,7 +272,9 @@ def box_meets(xmin: float, ymin: float, xmax: float, ymax: float, boxes, k: int)
 
 
 @njit(cache=True)
-def swept_box(x: np.ndarray, x_start: np.ndarray, start: int, stop: int):
+def swept_box(
+    x: np.ndarray, x_start: np.ndarray, start: int, stop: int
+) -> tuple[float, float, float, float]:
     """Bounding box (xmin, ymin, xmax, ymax) of points start..stop-1 over the substep
     (their start and end positions)."""
     xmin = ymin = np.inf
@@ -393,7 +397,9 @@ def crossed_moving_edge(
 
 
 @njit(cache=True)
-def moving_edge_contact(sx, sy, px, py, start_loop, loop, n: int):
+def moving_edge_contact(
+    sx: float, sy: float, px: float, py: float, start_loop: np.ndarray, loop: np.ndarray, n: int
+) -> tuple[bool, int, float, float, float, float]:
     """Contact, found from the motion, of a point inside a moving outline at the end of
     the substep: (started_inside, edge, t, depth, nx, ny). The edge is the one the
     point crossed on its way from (sx, sy) to (px, py) while the outline moved from

@@ -56,7 +56,7 @@ def _address_as_pointer(typingctx, address):
 
 
 @njit(cache=True)
-def uncounted(a):
+def uncounted(a: np.ndarray) -> np.ndarray:
     """A view of the C-contiguous array `a` that numba does not reference-count."""
     if not a.flags.c_contiguous:
         raise ValueError("the step's arrays must be C-contiguous")
@@ -64,7 +64,7 @@ def uncounted(a):
 
 
 @njit(cache=True)
-def uncounted_model(m):
+def uncounted_model(m: Model) -> Model:
     """`m` with every array an uncounted view (tests check that no field is missed)."""
     return Model(
         uncounted(m.point_inverse_masses),
