@@ -87,6 +87,69 @@ def single_env_rate(env_id: str, repeats: int, seconds: float) -> float | None:
     return rate
 
 
+def single_env_split(repeats: int, steps: int = 100) -> tuple[float, float, float, float]:
+    """Median us per step of each layer of the single env, round-robin from the same
+    reset: `gym.make`'s env (wrappers included), the env itself, its task, the physics."""
+    env = gym.make("SquishyDrop-v0")
+    raw = env.unwrapped
+    task = raw.task
+    action = env.action_space.sample()
+    batch = np.asarray(action, dtype=np.float64)[None]
+    layers = (
+        lambda: env.step(action),
+        lambda: raw.step(action),
+        lambda: task.step(batch),
+        lambda: task.world.step(task.state, task.control),
+    )
+    times: list[list[float]] = [[] for _ in layers]
+    for _ in range(repeats + 1):  # the first round warms up
+        for k, layer in enumerate(layers):
+            env.reset(seed=0)
+            start = time.perf_counter()
+            for _ in range(steps):
+                layer()
+            times[k].append((time.perf_counter() - start) / steps * 1e6)
+    env.close()
+    return tuple(statistics.median(t[1:]) for t in times)
+
+
+STAGE_SETS = (
+    ("integrator alone", ()),
+    ("+ gravity", ("gravity",)),
+    ("+ springs", ("gravity", "springs")),
+    ("+ static contacts", ("gravity", "springs", "static_contacts")),
+    ("+ friction", ("gravity", "springs", "static_contacts", "friction")),
+    ("+ control (the env's)", ("gravity", "springs", "control", "static_contacts", "friction")),
+)
+
+
+def physics_by_stage(repeats: int, steps: int = 200) -> list[tuple[str, float]]:
+    """Median us per step of one world of the env's scene with its effects added one
+    at a time, each from the same snapshot (the squishy at rest on the pad)."""
+    from squishy_env.physics.world import World
+    from squishy_env.task import TaskConfig, task_scene
+
+    scene = task_scene(TaskConfig())
+    model, layout = scene.model()
+    full = scene.build(1)
+    state = full.initial_state()
+    for _ in range(400):
+        full.step(state)
+    snapshot = (state.positions.copy(), state.velocities.copy())
+    worlds = [World(model, layout, effects, full.integrator, full.dt, full.substeps)
+              for _, effects in STAGE_SETS]  # fmt: skip
+    times: list[list[float]] = [[] for _ in worlds]
+    for _ in range(repeats + 1):
+        for k, world in enumerate(worlds):
+            state.positions[:], state.velocities[:] = snapshot
+            start = time.perf_counter()
+            for _ in range(steps):
+                world.step(state)
+            times[k].append((time.perf_counter() - start) / steps * 1e6)
+    names = [name for name, _ in STAGE_SETS]
+    return [(name, statistics.median(t[1:])) for name, t in zip(names, times, strict=True)]
+
+
 # --- vector envs ------------------------------------------------------------------------
 
 
@@ -327,6 +390,18 @@ def main(argv: list[str] | None = None) -> None:
         ("", "LunarLanderContinuous-v3 steps/s", fmt(lunar)),
         ("", "Pendulum-v1 steps/s", fmt(pendulum)),
     ]
+    made, env_only, task_only, physics_only = single_env_split(r)
+    rows.append(
+        ("single env, where a step goes", "us per step: gym.make / env / task / physics",
+         f"{made:.1f} / {env_only:.1f} / {task_only:.1f} / {physics_only:.1f} "
+         f"(physics {100 * physics_only / made:.0f}%)")
+    )  # fmt: skip
+    stages = physics_by_stage(r)
+    rows.append(
+        ("physics, 1 world, by stage", "us per step, effects added one at a time: "
+         + " / ".join(name for name, _ in stages),
+         " / ".join(f"{t:.1f}" for _, t in stages))
+    )  # fmt: skip
     print("vector envs ...", file=sys.stderr)
     for n in (1, 16, 64, 256):
         native = vector_rate(gym.make_vec("SquishyDrop-v0", num_envs=n), r, s)
