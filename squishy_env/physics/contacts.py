@@ -707,7 +707,7 @@ def apply_friction(v, m: Model, ints, floats, count: int) -> None:
         apply_impulse(v, m, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
 def resolve_contacts(
     program, x, x_start, v, v_start, m: Model, static_vertices, static_boxes, loop, start_loop,
     body_boxes, ints, floats, h,

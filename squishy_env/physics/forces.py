@@ -185,7 +185,7 @@ def add_control(control: np.ndarray, f: np.ndarray) -> None:
         f[p, 1] += control[p, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
 def accumulate_forces(
     program: np.ndarray,
     x: np.ndarray,

@@ -59,7 +59,7 @@ def integrator_code(name: str) -> int:
     return INTEGRATORS[name]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
 def semi_implicit_euler(
     program: np.ndarray,
     x: np.ndarray,
@@ -106,7 +106,7 @@ def forward_euler(
         v[p, 1] += f[p, 1] * w * h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
 def velocity_verlet(
     program: np.ndarray,
     x: np.ndarray,
@@ -402,7 +402,7 @@ def implicit_euler(
         x[i, 1] += v[i, 1] * h
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
 def integrate(
     integrator: int,
     program: np.ndarray,

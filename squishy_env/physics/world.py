@@ -44,7 +44,10 @@ PARALLEL_MIN_WORLDS = 4
 # functions taking the 24 arrays of `Model`, so those updates were more than half of
 # a step's time (and, on shared arrays, made both threads contend). Inside a step the
 # arrays are therefore uncounted views: the same memory, without a reference count;
-# `World` and `State` own the arrays and outlive the call.
+# `World` and `State` own the arrays and outlive the call. A call that is not inlined
+# still copies all of them, so the small dispatching stages of every substep (the
+# integrator switch, the default integrators, the force and contact programs) are
+# inlined into the step (about 12% of a one-world step, measured interleaved).
 
 
 @intrinsic
