@@ -52,7 +52,7 @@ from physics_throughput import cpu_name
 
 from squishy_env.physics.forces import outline_areas
 from squishy_env.physics.integrators import INTEGRATORS
-from squishy_env.physics.model import Layout, Model
+from squishy_env.physics.model import Layout, point_mass_model
 from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.state import State
 from squishy_env.physics.world import World
@@ -128,29 +128,8 @@ def spring_world(
 ) -> World:
     """A 1 kg point on a spring of rest length 1 m to a pinned anchor at the origin,
     stretched by `amplitude` along x and released at rest; no gravity, no damping."""
-    none = np.zeros(0, dtype=np.int64)
-    model = Model(
-        point_inverse_masses=np.array([0.0, 1.0]),
-        point_masses=np.array([1.0, 1.0]),
-        spring_points=np.array([[0, 1]], dtype=np.int64),
-        spring_rest_lengths=np.array([1.0]),
-        spring_stiffness=np.array([float(stiffness)]),
-        spring_damping=np.array([0.0]),
-        body_point_ranges=none.reshape(0, 2),
-        body_outline_ranges=none.reshape(0, 2),
-        outline_points=none,
-        body_restitution=np.zeros(0),
-        body_friction=np.zeros(0),
-        body_gas_constants=np.zeros(0),
-        body_min_areas=np.zeros(0),
-        static_vertices=np.zeros((0, 2)),
-        static_ranges=none.reshape(0, 2),
-        static_boxes=np.zeros((0, 4)),
-        static_restitution=np.zeros(0),
-        static_friction=np.zeros(0),
-        gravity=np.zeros(2),
-        drag=0.0,
-        restitution_threshold=0.5,
+    model = point_mass_model(
+        [1.0, 1.0], [(0, 1)], [1.0], float(stiffness), 0.0, pinned=[0], restitution_threshold=0.5
     )
     positions = np.array([[0.0, 0.0], [1.0 + amplitude, 0.0]])
     layout = Layout((), (), (), positions, np.zeros_like(positions))

@@ -108,20 +108,22 @@ def point_in_polygon(px: float, py: float, loop: np.ndarray, n: int) -> bool:
 
 
 @njit(cache=True)
-def closest_edge(px: float, py: float, loop: np.ndarray, n: int):
-    """The edge of `loop[:n]` nearest to (px, py).
+def nearest_edge(px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: float):
+    """The edge of `loop[:n]` nearest to (px, py) among those whose outward normal has
+    a positive component along (ux, uy); among all edges when (ux, uy) = (0, 0).
 
     Returns (k, t, distance, nx, ny): edge k runs from vertex k to k + 1, t in [0, 1]
     is the closest point's parameter along it, n its outward (counter-clockwise) unit
-    normal. Zero-length edges are skipped.
+    normal; k = -1 if no edge qualifies. Zero-length edges are skipped.
     """
+    any_direction = ux == 0.0 and uy == 0.0
     best_k, best_t, best_d2, best_nx, best_ny = -1, 0.0, np.inf, 0.0, 0.0
     for k in range(n):
         ax, ay = loop[k, 0], loop[k, 1]
         kb = (k + 1) % n
         ex, ey = loop[kb, 0] - ax, loop[kb, 1] - ay
         length2 = ex * ex + ey * ey
-        if length2 < 1e-24:
+        if length2 < 1e-24 or (not any_direction and ey * ux - ex * uy <= 0.0):
             continue
         t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / length2))
         dx, dy = ax + t * ex - px, ay + t * ey - py
@@ -131,6 +133,12 @@ def closest_edge(px: float, py: float, loop: np.ndarray, n: int):
             best_k, best_t, best_d2 = k, t, d2
             best_nx, best_ny = ey / length, -ex / length
     return best_k, best_t, np.sqrt(best_d2), best_nx, best_ny
+
+
+@njit(cache=True)
+def closest_edge(px: float, py: float, loop: np.ndarray, n: int):
+    """The edge of `loop[:n]` nearest to (px, py); see `nearest_edge`."""
+    return nearest_edge(px, py, loop, n, 0.0, 0.0)
 
 
 @njit(cache=True)
@@ -439,24 +447,10 @@ def escape_edge(px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: f
     closest one whose outward normal has a positive component along (ux, uy), the
     direction from the polygon toward the point's own body; the closest edge of all
     if none has. Same returns as `closest_edge`."""
-    best_k, best_t, best_d2, best_nx, best_ny = -1, 0.0, np.inf, 0.0, 0.0
-    for k in range(n):
-        ax, ay = loop[k, 0], loop[k, 1]
-        kb = (k + 1) % n
-        ex, ey = loop[kb, 0] - ax, loop[kb, 1] - ay
-        length2 = ex * ex + ey * ey
-        if length2 < 1e-24 or ey * ux - ex * uy <= 0.0:
-            continue
-        t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / length2))
-        dx, dy = ax + t * ex - px, ay + t * ey - py
-        d2 = dx * dx + dy * dy
-        if d2 < best_d2:
-            length = np.sqrt(length2)
-            best_k, best_t, best_d2 = k, t, d2
-            best_nx, best_ny = ey / length, -ex / length
-    if best_k < 0:
+    found = nearest_edge(px, py, loop, n, ux, uy)
+    if found[0] < 0:
         return closest_edge(px, py, loop, n)
-    return best_k, best_t, np.sqrt(best_d2), best_nx, best_ny
+    return found
 
 
 @njit(cache=True)

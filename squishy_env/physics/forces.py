@@ -140,6 +140,14 @@ def best_fit_frame(x: np.ndarray, m: Model, body: int):
     return cx, cy, np.cos(angle), np.sin(angle)
 
 
+@njit(cache=True, inline="always")  # per point: a call would copy all of Model
+def goal_offset(x: np.ndarray, m: Model, p: int, cx: float, cy: float, c: float, s: float):
+    """(g_p - x_p), m: from point p to its goal, its rest offset placed by the frame
+    (cx, cy, cos c, sin s) of `best_fit_frame`."""
+    qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
+    return cx + c * qx - s * qy - x[p, 0], cy + s * qx + c * qy - x[p, 1]
+
+
 @njit(cache=True)
 def add_shape_matching(x: np.ndarray, f: np.ndarray, m: Model) -> None:
     """Pull each point toward its goal g_i = c + R q_i, the best-fit placement of the
@@ -161,10 +169,10 @@ def add_shape_matching(x: np.ndarray, f: np.ndarray, m: Model) -> None:
             total += m.point_masses[p]
         cx, cy, c, s = best_fit_frame(x, m, body)
         for p in range(start, stop):
-            qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
+            gx, gy = goal_offset(x, m, p, cx, cy, c, s)
             gain = stiffness * m.point_masses[p] / total
-            f[p, 0] += gain * (cx + c * qx - s * qy - x[p, 0])
-            f[p, 1] += gain * (cy + s * qx + c * qy - x[p, 1])
+            f[p, 0] += gain * gx
+            f[p, 1] += gain * gy
 
 
 @njit(cache=True)

@@ -23,10 +23,16 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
-from squishy_env.physics.contacts import closest_edge, gather_outline, in_box, point_in_polygon
-from squishy_env.physics.forces import SPRINGS, best_fit_frame, outline_area
+from squishy_env.physics.contacts import (
+    closest_edge,
+    compute_body_boxes,
+    gather_outline,
+    in_box,
+    point_in_polygon,
+)
+from squishy_env.physics.forces import SPRINGS, best_fit_frame, goal_offset, outline_area
 from squishy_env.physics.integrators import INTEGRATORS, SCRATCH_SLOTS, integrate
-from squishy_env.physics.model import Layout, Model
+from squishy_env.physics.model import Layout, Model, point_mass_model
 
 SAFETY = 0.75
 """The stiffest mode must stay stable with its frequency raised to omega / SAFETY
@@ -144,32 +150,7 @@ def body_modes(
 def _oscillator_model(omega: float, gamma: float) -> Model:
     """Point 1 (mass 1 kg) on a spring of stiffness omega^2 and damping gamma to a
     pinned point 0, 1 m away along x."""
-    empty2 = np.zeros((0, 2), dtype=np.int64)
-    return Model(
-        point_inverse_masses=np.array([0.0, 1.0]),
-        point_masses=np.array([1.0, 1.0]),
-        spring_points=np.array([[0, 1]], dtype=np.int64),
-        spring_rest_lengths=np.array([1.0]),
-        spring_stiffness=np.array([omega * omega]),
-        spring_damping=np.array([gamma]),
-        body_point_ranges=empty2,
-        body_outline_ranges=empty2.copy(),
-        outline_points=np.zeros(0, dtype=np.int64),
-        body_restitution=np.zeros(0),
-        body_friction=np.zeros(0),
-        body_gas_constants=np.zeros(0),
-        body_min_areas=np.zeros(0),
-        static_vertices=np.zeros((0, 2)),
-        static_ranges=empty2.copy(),
-        static_boxes=np.zeros((0, 4)),
-        static_restitution=np.zeros(0),
-        static_friction=np.zeros(0),
-        gravity=np.zeros(2),
-        drag=0.0,
-        restitution_threshold=0.0,
-        body_shape_stiffness=np.zeros(0),
-        point_rest_offsets=np.zeros((2, 2)),
-    )
+    return point_mass_model([1.0, 1.0], [(0, 1)], [1.0], omega * omega, gamma, pinned=[0])
 
 
 def amplification(integrator: str, omega: float, gamma: float, h: float) -> float:
@@ -275,16 +256,7 @@ def world_penetration(x, m: Model, static_vertices, static_boxes, loop, boxes) -
     and boxes (B, 4) work space."""
     num_bodies = m.body_outline_ranges.shape[0]
     depth = 0.0
-    for b in range(num_bodies):
-        start, stop = m.body_outline_ranges[b, 0], m.body_outline_ranges[b, 1]
-        boxes[b, 0] = boxes[b, 1] = np.inf
-        boxes[b, 2] = boxes[b, 3] = -np.inf
-        for k in range(start, stop):
-            q = m.outline_points[k]
-            boxes[b, 0] = min(boxes[b, 0], x[q, 0])
-            boxes[b, 1] = min(boxes[b, 1], x[q, 1])
-            boxes[b, 2] = max(boxes[b, 2], x[q, 0])
-            boxes[b, 3] = max(boxes[b, 3], x[q, 1])
+    compute_body_boxes(x, m, boxes)
     for b in range(num_bodies):
         for k in range(m.body_outline_ranges[b, 0], m.body_outline_ranges[b, 1]):
             p = m.outline_points[k]
@@ -380,9 +352,7 @@ def _shape_energy(positions, m: Model) -> np.ndarray:
                 total += m.point_masses[p]
             cx, cy, c, s = best_fit_frame(x, m, body)
             for p in range(start, stop):
-                qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
-                gx = cx + c * qx - s * qy - x[p, 0]
-                gy = cy + s * qx + c * qy - x[p, 1]
+                gx, gy = goal_offset(x, m, p, cx, cy, c, s)
                 out[w] += 0.5 * stiffness * m.point_masses[p] / total * (gx * gx + gy * gy)
     return out
 

@@ -7,6 +7,7 @@ Units are SI throughout: metres, kilograms, seconds, newtons.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -79,6 +80,51 @@ class Model(NamedTuple):
     @property
     def num_bodies(self) -> int:
         return self.body_point_ranges.shape[0]
+
+
+def point_mass_model(
+    masses: Sequence[float],
+    springs: Sequence[tuple[int, int]] = (),
+    rest_lengths: Sequence[float] = (),
+    stiffness: float = 0.0,
+    damping: float = 0.0,
+    pinned: Sequence[int] = (),
+    restitution_threshold: float = 0.0,
+) -> Model:
+    """Free point masses (kg) and springs (N/m, N s/m, rest lengths m) with no bodies,
+    colliders or gravity: the small models of the stable-step check, the benchmarks and
+    the tests (the scene format insists on outlines of >= 3 points; the compiled code
+    does not). Pinned points get zero inverse mass."""
+    masses = np.asarray(masses, dtype=np.float64)
+    inverse = 1.0 / masses
+    inverse[list(pinned)] = 0.0
+    springs = np.asarray(springs, dtype=np.int64).reshape(-1, 2)
+    count = springs.shape[0]
+    none = np.zeros((0, 2), dtype=np.int64)
+    return Model(
+        point_inverse_masses=inverse,
+        point_masses=masses.copy(),
+        spring_points=np.ascontiguousarray(springs),
+        spring_rest_lengths=np.asarray(rest_lengths, dtype=np.float64).reshape(count),
+        spring_stiffness=np.full(count, float(stiffness)),
+        spring_damping=np.full(count, float(damping)),
+        body_point_ranges=none,
+        body_outline_ranges=none.copy(),
+        outline_points=np.zeros(0, dtype=np.int64),
+        body_restitution=np.zeros(0),
+        body_friction=np.zeros(0),
+        body_gas_constants=np.zeros(0),
+        body_min_areas=np.zeros(0),
+        static_vertices=np.zeros((0, 2)),
+        static_ranges=none.copy(),
+        static_boxes=np.zeros((0, 4)),
+        static_restitution=np.zeros(0),
+        static_friction=np.zeros(0),
+        gravity=np.zeros(2),
+        drag=0.0,
+        restitution_threshold=float(restitution_threshold),
+        point_rest_offsets=np.zeros((masses.shape[0], 2)),
+    )
 
 
 @dataclass(frozen=True)

@@ -10,7 +10,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from squishy_env.physics.model import Layout, Model
+from squishy_env.physics.model import Layout, Model, point_mass_model
 from squishy_env.physics.scene import Scene
 from squishy_env.physics.state import State
 from squishy_env.physics.world import World
@@ -135,45 +135,7 @@ def body_velocity(world: World, state: State, name: str) -> np.ndarray:
 # --- models built by hand ------------------------------------------------------------
 
 
-def point_model(
-    masses: Sequence[float],
-    springs: Sequence[tuple[int, int]] = (),
-    rest_lengths: Sequence[float] = (),
-    stiffness: float = 0.0,
-    damping: float = 0.0,
-    pinned: Sequence[int] = (),
-    restitution_threshold: float = 0.0,
-) -> Model:
-    """A model of free point masses and springs with no bodies, colliders or gravity
-    (the scene format insists on outlines of >= 3 points; the compiled code does not)."""
-    masses = np.asarray(masses, dtype=np.float64)
-    inverse = 1.0 / masses
-    inverse[list(pinned)] = 0.0
-    springs = np.asarray(springs, dtype=np.int64).reshape(-1, 2)
-    count = springs.shape[0]
-    return Model(
-        point_inverse_masses=inverse,
-        point_masses=masses.copy(),
-        spring_points=np.ascontiguousarray(springs),
-        spring_rest_lengths=np.asarray(rest_lengths, dtype=np.float64).reshape(count),
-        spring_stiffness=np.full(count, float(stiffness)),
-        spring_damping=np.full(count, float(damping)),
-        body_point_ranges=np.zeros((0, 2), dtype=np.int64),
-        body_outline_ranges=np.zeros((0, 2), dtype=np.int64),
-        outline_points=np.zeros(0, dtype=np.int64),
-        body_restitution=np.zeros(0),
-        body_friction=np.zeros(0),
-        body_gas_constants=np.zeros(0),
-        body_min_areas=np.zeros(0),
-        static_vertices=np.zeros((0, 2)),
-        static_ranges=np.zeros((0, 2), dtype=np.int64),
-        static_boxes=np.zeros((0, 4)),
-        static_restitution=np.zeros(0),
-        static_friction=np.zeros(0),
-        gravity=np.zeros(2),
-        drag=0.0,
-        restitution_threshold=float(restitution_threshold),
-    )
+point_model = point_mass_model
 
 
 def point_world(
