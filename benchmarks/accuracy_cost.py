@@ -1104,12 +1104,12 @@ def report(
         "1/60 s with one substep); it costs bounces (energy is lost to the integrator as "
         "well as to restitution: see the blob's errors after the landing) and vibration.",
         "",
-        "A side effect of contacts outside the integrator: with very stiff springs at "
-        "large steps (k/m = 1e6 per kg, 1 substep), implicit Euler 'anticipates' the "
-        "motion of a point into the floor that the contact stage then undoes, and the "
-        "blob can come to rest squashed (a few cm) with strain energy locked in; with "
-        "16 or more substeps this is gone. Solving contacts inside the implicit step "
-        "(as constraints of the linear system) would remove it.",
+        "Contacts run after the integrator, so implicit Euler passes their position "
+        "corrections on to the rest of each body through its own system "
+        "(`integrators.spread_contact_corrections`): without that, very stiff springs at "
+        "large steps (k/m = 1e6 per kg, 1 substep) held the contact stage's push-out in "
+        "the springs next to the contact, and the blob came to rest a few cm squashed "
+        "with strain energy locked in; now it rests at its own height, within 1 mm.",
         "",
         f"## Single spring oscillator (k/m = {SPRING_K:g} per kg, omega = "
         f"{math.sqrt(SPRING_K):g} rad/s, {PERIODS} periods)",

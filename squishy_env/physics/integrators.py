@@ -8,7 +8,9 @@ An integrator advances one world by one substep `h` (s):
 are work buffers; forces come from `accumulate_forces(force_program, ...)`, as many
 times as the method needs. Contacts are not the integrator's business: the contact
 stages run after it, the same whatever the integrator, so the integrators can be
-compared fairly (docs/accuracy_cost.md does).
+compared fairly (docs/accuracy_cost.md does). One exception: implicit Euler then
+passes the contacts' corrections on through its system (`spread_contact_corrections`),
+since an implicit method answers an impulse with the whole body.
 
 | name                  | force evaluations | order | undamped oscillator, omega h  |
 |-----------------------|-------------------|-------|-------------------------------|
@@ -42,9 +44,9 @@ INTEGRATORS = {
     "rk4": RK4,
     "implicit_euler": IMPLICIT_EULER,
 }
-SCRATCH_SLOTS = 5
+SCRATCH_SLOTS = 6
 """Number of (P, 2) scratch buffers the most demanding integrator needs (rk4: 4,
-implicit_euler: 5)."""
+implicit_euler: 5, and 1 more for `spread_contact_corrections`)."""
 
 CG_MAX_ITERATIONS = 50
 """Conjugate-gradient iterations of `implicit_euler`, at most, per substep."""
@@ -237,13 +239,13 @@ def apply_system_matrix(
     coefficients: np.ndarray,
     spring_points: np.ndarray,
     masses: np.ndarray,
-    inverse_masses: np.ndarray,
+    fixed: np.ndarray,
     springs_on: bool,
     p: np.ndarray,
     out: np.ndarray,
 ) -> None:
-    """out = (M - h D - h^2 K) p on the free points, 0 on pinned points, with the
-    spring blocks of `spring_jacobian_coefficients`: each spring adds
+    """out = (M - h D - h^2 K) p on the points not `fixed` ((P,) bool), 0 on fixed
+    ones, with the spring blocks of `spring_jacobian_coefficients`: each spring adds
     B (p_a - p_b) to a and its opposite to b."""
     for i in range(p.shape[0]):
         out[i, 0] = masses[i] * p[i, 0]
@@ -264,9 +266,100 @@ def apply_system_matrix(
             out[b, 0] -= bx
             out[b, 1] -= by
     for i in range(p.shape[0]):
-        if inverse_masses[i] == 0.0:
+        if fixed[i]:
             out[i, 0] = 0.0
             out[i, 1] = 0.0
+
+
+@njit(cache=True)
+def system_diagonal(
+    coefficients: np.ndarray,
+    spring_points: np.ndarray,
+    masses: np.ndarray,
+    springs_on: bool,
+    diagonal: np.ndarray,
+) -> None:
+    """diagonal (P, 2) = the diagonal of M - h D - h^2 K, the preconditioner."""
+    for i in range(masses.shape[0]):
+        diagonal[i, 0] = masses[i]
+        diagonal[i, 1] = masses[i]
+    if springs_on:
+        for s in range(spring_points.shape[0]):
+            nx, ny = coefficients[s, 0], coefficients[s, 1]
+            along, across = coefficients[s, 2], coefficients[s, 3]
+            for q in (spring_points[s, 0], spring_points[s, 1]):
+                diagonal[q, 0] += along * nx * nx + across * (1.0 - nx * nx)
+                diagonal[q, 1] += along * ny * ny + across * (1.0 - ny * ny)
+
+
+@njit(cache=True)
+def solve_system(
+    coefficients: np.ndarray,
+    spring_points: np.ndarray,
+    masses: np.ndarray,
+    fixed: np.ndarray,
+    springs_on: bool,
+    r: np.ndarray,
+    solution: np.ndarray,
+    scratch: np.ndarray,
+) -> None:
+    """solution = (M - h D - h^2 K)^-1 r on the points not `fixed` ((P,) bool; their
+    rows and columns are removed and their solution is 0), by conjugate gradients with
+    a Jacobi preconditioner from 0, for at most CG_MAX_ITERATIONS iterations or until
+    |residual| <= CG_TOLERANCE |r|. `r` (P, 2) is overwritten with the residual;
+    scratch[2], [3] and [4] hold the search direction, the matrix times it and the
+    diagonal."""
+    d, ad, diagonal = scratch[2], scratch[3], scratch[4]
+    system_diagonal(coefficients, spring_points, masses, springs_on, diagonal)
+    n = r.shape[0]
+    rhs_norm2 = 0.0
+    for i in range(n):
+        solution[i, 0] = 0.0
+        solution[i, 1] = 0.0
+        if fixed[i]:
+            r[i, 0] = 0.0
+            r[i, 1] = 0.0
+        rhs_norm2 += r[i, 0] * r[i, 0] + r[i, 1] * r[i, 1]
+    # The search direction starts at z = r / diagonal.
+    rz = 0.0
+    for i in range(n):
+        for k in range(2):
+            d[i, k] = r[i, k] / diagonal[i, k]
+            rz += r[i, k] * d[i, k]
+    if rhs_norm2 == 0.0:
+        return
+    stop2 = CG_TOLERANCE * CG_TOLERANCE * rhs_norm2
+    for _ in range(CG_MAX_ITERATIONS):
+        apply_system_matrix(coefficients, spring_points, masses, fixed, springs_on, d, ad)
+        curvature = 0.0
+        for i in range(n):
+            curvature += d[i, 0] * ad[i, 0] + d[i, 1] * ad[i, 1]
+        if curvature <= 0.0:
+            break
+        alpha = rz / curvature
+        residual2 = 0.0
+        for i in range(n):
+            for k in range(2):
+                solution[i, k] += alpha * d[i, k]
+                r[i, k] -= alpha * ad[i, k]
+                residual2 += r[i, k] * r[i, k]
+        if residual2 <= stop2:
+            break
+        rz_next = 0.0
+        for i in range(n):
+            for k in range(2):
+                rz_next += r[i, k] * r[i, k] / diagonal[i, k]
+        beta = rz_next / rz
+        rz = rz_next
+        for i in range(n):
+            for k in range(2):
+                d[i, k] = r[i, k] / diagonal[i, k] + beta * d[i, k]
+
+
+@njit(cache=True)
+def has_springs(program: np.ndarray) -> bool:
+    """Whether the force program runs the spring stage."""
+    return np.any(program == SPRINGS)
 
 
 @njit(cache=True)
@@ -288,12 +381,12 @@ def implicit_euler(
     term of compressed springs (see `spring_jacobian_coefficients`) and without the
     dependence of the damping force on x, so the matrix is symmetric positive
     definite. Every other force stage (gravity, pressure, drag, control, ...) enters
-    f explicitly only. The system is solved matrix-free by conjugate gradients over
-    the spring list with a Jacobi (diagonal) preconditioner, from dv = 0, for at most
-    CG_MAX_ITERATIONS iterations or until |residual| <= CG_TOLERANCE |rhs|. Pinned
-    points have infinite mass: their rows are removed from the system (dv = 0 there).
-    A scene without the "springs" stage has K = D = 0, and the method is then exactly
-    v += a h, x += v h.
+    f explicitly only. The system is solved matrix-free by conjugate gradients
+    (`solve_system`). Pinned points have infinite mass: their rows are removed from
+    the system (dv = 0 there). A scene without the "springs" stage has K = D = 0, and
+    the method is then exactly v += a h, x += v h. After the contact stages,
+    `spread_contact_corrections` passes what they did to the contact points on to the
+    rest of each body through the same system.
 
     What it buys: stable at any step for any spring stiffness. What it costs:
     numerical damping. On an undamped oscillator of angular frequency omega it
@@ -302,24 +395,15 @@ def implicit_euler(
     omega h >> 1 within a substep or two. It also lengthens the period by a
     fraction (omega h)^2 / 3, as forward Euler does (both turn by atan(omega h) per
     substep). Stiff vibrations vanish and a bounce loses energy to the integrator as
-    well as to restitution. And since the contact stages run after it, the step does
-    not know that a point cannot move into a collider: with very stiff springs at
-    large steps (omega h >> 1) a body resting on the floor can settle visibly
-    squashed, its springs' pull on the contact points balanced by the motion the
-    solve expects them to make (and the contact stage undoes); more substeps remove it.
+    well as to restitution.
 
-    scratch: [0] dv, [1] residual, [2] search direction, [3] matrix times direction,
-    [4] the preconditioner (the system matrix's diagonal). The per-spring blocks,
-    (S, 4), are allocated per substep (the scratch is per point).
+    scratch: [0] dv, [1] residual, [2]-[4] the solver's (see `solve_system`). The
+    per-spring blocks, (S, 4), are allocated per substep (the scratch is per point).
     """
     accumulate_forces(program, x, v, control, f, m)
-    springs_on = False
-    for stage in program:
-        if stage == SPRINGS:
-            springs_on = True
-    dv, r, d, ad, diagonal = scratch[0], scratch[1], scratch[2], scratch[3], scratch[4]
-    n = x.shape[0]
-    springs, masses, inverse_masses = m.spring_points, m.point_masses, m.point_inverse_masses
+    springs_on = has_springs(program)
+    dv, r = scratch[0], scratch[1]
+    springs = m.spring_points
     if springs_on:
         coefficients = spring_jacobian_coefficients(
             x, springs, m.spring_rest_lengths, m.spring_stiffness, m.spring_damping, h
@@ -327,12 +411,10 @@ def implicit_euler(
     else:
         coefficients = np.zeros((0, 4))
     # Right-hand side h f + h^2 K v (K v: the stiffness part of the spring blocks, the
-    # damping h c is not in K), and the diagonal of the matrix for the preconditioner.
-    for i in range(n):
+    # damping h c is not in K).
+    for i in range(x.shape[0]):
         r[i, 0] = h * f[i, 0]
         r[i, 1] = h * f[i, 1]
-        diagonal[i, 0] = masses[i]
-        diagonal[i, 1] = masses[i]
     if springs_on:
         for s in range(springs.shape[0]):
             a, b = springs[s, 0], springs[s, 1]
@@ -350,56 +432,67 @@ def implicit_euler(
             r[a, 1] -= by
             r[b, 0] += bx
             r[b, 1] += by
-            along = coefficients[s, 2]
-            for q in (a, b):
-                diagonal[q, 0] += along * nx * nx + across * (1.0 - nx * nx)
-                diagonal[q, 1] += along * ny * ny + across * (1.0 - ny * ny)
-    rhs_norm2 = 0.0
-    for i in range(n):
-        dv[i, 0] = 0.0
-        dv[i, 1] = 0.0
-        if inverse_masses[i] == 0.0:
-            r[i, 0] = 0.0
-            r[i, 1] = 0.0
-        rhs_norm2 += r[i, 0] * r[i, 0] + r[i, 1] * r[i, 1]
-    # Preconditioned conjugate gradients; the search direction starts at z = r / diag.
-    rz = 0.0
-    for i in range(n):
-        for k in range(2):
-            d[i, k] = r[i, k] / diagonal[i, k]
-            rz += r[i, k] * d[i, k]
-    stop2 = CG_TOLERANCE * CG_TOLERANCE * rhs_norm2
-    if rhs_norm2 > 0.0:
-        for _ in range(CG_MAX_ITERATIONS):
-            apply_system_matrix(coefficients, springs, masses, inverse_masses, springs_on, d, ad)
-            curvature = 0.0
-            for i in range(n):
-                curvature += d[i, 0] * ad[i, 0] + d[i, 1] * ad[i, 1]
-            if curvature <= 0.0:
-                break
-            alpha = rz / curvature
-            residual2 = 0.0
-            for i in range(n):
-                for k in range(2):
-                    dv[i, k] += alpha * d[i, k]
-                    r[i, k] -= alpha * ad[i, k]
-                    residual2 += r[i, k] * r[i, k]
-            if residual2 <= stop2:
-                break
-            rz_next = 0.0
-            for i in range(n):
-                for k in range(2):
-                    rz_next += r[i, k] * r[i, k] / diagonal[i, k]
-            beta = rz_next / rz
-            rz = rz_next
-            for i in range(n):
-                for k in range(2):
-                    d[i, k] = r[i, k] / diagonal[i, k] + beta * d[i, k]
-    for i in range(n):
+    pinned = m.point_inverse_masses == 0.0
+    solve_system(coefficients, springs, m.point_masses, pinned, springs_on, r, dv, scratch)
+    for i in range(x.shape[0]):
         v[i, 0] += dv[i, 0]
         v[i, 1] += dv[i, 1]
         x[i, 0] += v[i, 0] * h
         x[i, 1] += v[i, 1] * h
+
+
+POSITIONS_BEFORE_CONTACTS = 5
+"""scratch[5]: positions before the contact stages, for `spread_contact_corrections`."""
+
+
+@njit(cache=True)
+def spread_contact_corrections(
+    program: np.ndarray, x: np.ndarray, v: np.ndarray, m: Model, scratch: np.ndarray, h: float
+) -> None:
+    """Implicit Euler's answer to the contact stages: the position corrections they
+    made reach the rest of each body through the implicit system.
+
+    The contact stages move a penetrating point back, alone. On a body whose springs
+    have omega h >> 1 that compresses the springs next to it by the whole correction
+    d (storing k d^2 / 2, far more than the impact removes), and a body resting on
+    the floor settles squashed. Had the contact been a constraint of the solve, the
+    other points would have answered it; with the moved points' corrections y_c
+    prescribed, that answer is
+
+        A_ff y_f = -A_fc y_c,   A = M - h D - h^2 K at the current positions:
+
+    the free points move by y_f and, since x = x_0 + h v in the method, their
+    velocities change by y_f / h. The moved points keep the velocities the contact
+    stages gave them (restitution, friction). Soft springs pass little of a
+    correction on; stiff ones move the body almost as a whole. Pinned points stay put.
+    """
+    x_before = scratch[POSITIONS_BEFORE_CONTACTS]
+    n = x.shape[0]
+    moved = np.empty(n, dtype=np.bool_)
+    for i in range(n):
+        moved[i] = x[i, 0] != x_before[i, 0] or x[i, 1] != x_before[i, 1]
+    if not moved.any() or not has_springs(program):
+        return  # nothing to pass on, or no springs to pass it
+    fixed = moved | (m.point_inverse_masses == 0.0)
+    coefficients = spring_jacobian_coefficients(
+        x, m.spring_points, m.spring_rest_lengths, m.spring_stiffness, m.spring_damping, h
+    )
+    correction, r = scratch[0], scratch[1]
+    for i in range(n):
+        for k in range(2):
+            correction[i, k] = x[i, k] - x_before[i, k] if moved[i] else 0.0
+    # r = -A y_c on the free rows.
+    apply_system_matrix(coefficients, m.spring_points, m.point_masses, fixed, True, correction, r)
+    for i in range(n):
+        r[i, 0] = -r[i, 0]
+        r[i, 1] = -r[i, 1]
+    solve_system(coefficients, m.spring_points, m.point_masses, fixed, True, r, correction,
+                 scratch)  # fmt: skip
+    for i in range(n):
+        if not fixed[i]:
+            for k in range(2):
+                x[i, k] += correction[i, k]
+                v[i, k] += correction[i, k] / h
 
 
 @njit(cache=True, inline="always")  # see world.py: a call copies all of Model

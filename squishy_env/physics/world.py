@@ -4,6 +4,7 @@ One step of `dt` seconds is `substeps` repetitions of
 
     forces (the scene's force stages) -> integrator -> contacts (the scene's contact stages)
 
+(with implicit Euler, then the contacts' corrections spread through its system),
 compiled into one call over all worlds. Stages a scene does not declare are not in the
 programs at all, so they cost nothing; `World.stages` names what runs, in order.
 """
@@ -30,7 +31,14 @@ from squishy_env.physics.health import (
     world_is_finite,
     world_penetration,
 )
-from squishy_env.physics.integrators import SCRATCH_SLOTS, integrate, integrator_code
+from squishy_env.physics.integrators import (
+    IMPLICIT_EULER,
+    POSITIONS_BEFORE_CONTACTS,
+    SCRATCH_SLOTS,
+    integrate,
+    integrator_code,
+    spread_contact_corrections,
+)
 from squishy_env.physics.model import Layout, Model
 from squishy_env.physics.state import State
 
@@ -117,14 +125,19 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     floats, scratch = uncounted(work.contact_floats[w]), uncounted(work.scratch[w])
     controls = uncounted(control[w])
     forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
+    implicit = programs.integrator == IMPLICIT_EULER
     for _ in range(substeps):
         start_x[:] = xw
         start_v[:] = vw
         integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, h)
+        if implicit:
+            scratch[POSITIONS_BEFORE_CONTACTS][:] = xw
         work.contact_counts[w] = resolve_contacts(
             contacts, xw, start_x, vw, start_v, m, vertices, boxes, loop, start_loop,
             body_boxes, ints, floats, h,
         )  # fmt: skip
+        if implicit:
+            spread_contact_corrections(forces, xw, vw, m, scratch, h)
     # Health after the step, for free (no second call from Python).
     depth = 0.0
     if world_is_finite(xw, vw):

@@ -18,11 +18,14 @@ from squishy_env.physics.forces import accumulate_forces, outline_areas
 from squishy_env.physics.integrators import (
     CG_TOLERANCE,
     INTEGRATORS,
+    POSITIONS_BEFORE_CONTACTS,
     SCRATCH_SLOTS,
+    SPRINGS,
     implicit_euler,
     integrator_code,
+    spread_contact_corrections,
 )
-from squishy_env.physics.model import Layout
+from squishy_env.physics.model import Layout, point_mass_model
 from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.world import World
 from tests.physics import helpers as H
@@ -331,6 +334,32 @@ def test_implicit_euler_solves_its_linear_system():
     assert np.all(x1[pinned] == x[pinned]) and np.all(v1[pinned] == 0.0)
 
 
+@pytest.mark.parametrize("stiffness", [10.0, 1e6])
+def test_a_contact_correction_reaches_the_body_through_the_implicit_system(stiffness):
+    # Point 0 is moved by y (as a contact stage would); along the spring the system is
+    # 1 x 1 for the free point: (m + h c + h^2 k) y_1 = (h c + h^2 k) y, so the free end
+    # follows by that fraction (nearly all of y for a stiff spring, little for a soft
+    # one), its velocity changes by y_1 / h, and the pinned point 2 stays put.
+    mass, damping, h, y = 0.5, 2.0, 1.0 / 60.0, 1e-3
+    m = point_mass_model([mass, mass, mass], springs=[(0, 1), (1, 2)], rest_lengths=[1.0, 1.0],
+                         stiffness=stiffness, damping=damping, pinned=[2])  # fmt: skip
+    x = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0]])
+    v = np.zeros_like(x)
+    scratch = np.zeros((SCRATCH_SLOTS, *x.shape))
+    scratch[POSITIONS_BEFORE_CONTACTS] = x
+    x[0, 0] -= y  # moved along spring (0, 1), across spring (1, 2)
+    program = np.array([SPRINGS], dtype=np.int64)
+    spread_contact_corrections(program, x, v, m, scratch, h)
+    coupling = h * damping + h * h * stiffness
+    # Spring (1, 2) is across x and at its rest length: no geometric stiffness along x.
+    follow = coupling / (mass + coupling)
+    assert x[1, 0] - 1.0 == pytest.approx(-follow * y, rel=1e-8)
+    assert v[1, 0] == pytest.approx(-follow * y / h, rel=1e-8)
+    assert x[1, 1] == 0.0 and v[1, 1] == 0.0
+    assert x[0, 0] == -y and v[0, 0] == 0.0  # the moved point keeps its correction
+    assert (x[2] == [1.0, 1.0]).all() and (v[2] == 0.0).all()
+
+
 def test_implicit_euler_without_the_springs_stage_ignores_the_springs():
     # A stage a scene does not declare is absent: no spring Jacobian either.
     spec = H.scene(
@@ -369,31 +398,34 @@ def _mechanical_energy(world, state) -> float:
 def test_implicit_euler_is_stable_for_k_1e6_per_kg_at_one_substep(start):
     # omega h is about 17 per spring (and higher for the stiffest modes) at 1/60 s: the
     # explicit methods diverge within a few steps (next test); implicit Euler stays
-    # finite with bounded energy and comes to rest on the floor. (At this step the
-    # contact stage, which runs after it, lets the blob settle somewhat squashed:
-    # docs/accuracy_cost.md.)
+    # finite with bounded energy and comes to rest on the floor, as the rigid 24-gon it
+    # nearly is: dropped straight, it lands balanced on its bottom vertex, an unstable
+    # equilibrium that roundoff tips over after about 10 s, and it ends on a face.
     radius = 0.5
     world = _exact_world(_stiff_blob_spec("implicit_euler", 0.501 if start == "resting" else 5.5))
     assert world.dt == pytest.approx(1 / 60) and world.substeps == 1
     state = world.initial_state()
     energies, areas = [], []
-    for _ in range(600):  # 10 s
+    for _ in range(1200):  # 20 s
         world.step(state)
         assert state.finite_worlds().all()
         energies.append(_mechanical_energy(world, state))
         areas.append(outline_areas(state.positions, world.model)[0, 0])
     energies = np.array(energies)
     assert min(areas) > 0.5 * areas[0]  # never crushed, never inside out
-    # Bounded and not growing: the last 5 s never exceed the first 5 s, and the last
-    # 2 s are constant (at rest). The peak comes from the contact stage's positional
-    # correction at this step (it pushes penetrating points out against k = 4e4 N/m
-    # springs); the integrator then removes that energy rather than amplifying it.
+    # Bounded and not growing: the last 15 s never exceed the first 5 s, and the last
+    # 2 s are constant (at rest). The peak is the drop's kinetic energy.
     assert energies[300:].max() <= energies[:300].max()
     assert np.ptp(energies[-120:]) <= 1e-9 * energies.max()
     assert energies.max() < 1e3 * abs(energies[0])
     assert H.kinetic_energy(world.model, state.velocities)[0] < 1e-12
+    # Resting on the floor at its own height, not squashed: a vertex (the radius) or a
+    # face (the apothem) down, within 1 mm (`spread_contact_corrections`; before it the
+    # contact stage alone pushed the rim into the stiff springs and the blob settled
+    # a few cm squashed).
     centroid = H.centroid(world, state, "squishy")[0]
-    assert radius - 0.05 < centroid[1] < radius + 0.01  # on the floor, not through it
+    apothem = radius * np.cos(np.pi / 24)
+    assert min(abs(centroid[1] - radius), abs(centroid[1] - apothem)) < 1e-3
 
 
 @pytest.mark.parametrize(

@@ -25,15 +25,6 @@ def _stiff_drop(factor: float, **keys) -> dict:
     return scene([body], **keys)
 
 
-STIFF_CONTACT_ENERGY = (
-    "contacts are resolved after the integrator by moving the penetrating points only: on "
-    "a body whose springs have omega h >> 1 (here 9 and 92) that stores k d^2 / 2 in the "
-    "springs next to the contact (d = approach speed x substep), far more than the impact "
-    "removes; implicit Euler damps it within a substep, but the energy criterion fails. "
-    "Needs the contacts inside the implicit solve (or stiff springs relaxed after contacts)"
-)
-
-
 def _implicit(factor: float) -> Run:
     if "implicit_euler" not in INTEGRATORS:
         pytest.skip("integrator 'implicit_euler' is not in INTEGRATORS yet")
@@ -49,9 +40,11 @@ def test_stiff_springs_with_the_stiff_integrator_stay_finite(factor):
     run.assert_at_rest_and_clean()
 
 
-@pytest.mark.xfail(strict=True, reason=STIFF_CONTACT_ENERGY)
 @pytest.mark.parametrize("factor", [100, 10_000])
 def test_stiff_springs_with_the_stiff_integrator_keep_the_energy_bound(factor):
+    # The springs have omega h of 9 and 92: pushed out alone by the contact stage, the
+    # rim points stored k d^2 / 2 in them (55 J at x100 from a 4.5 J drop) and the body
+    # settled squashed, until `spread_contact_corrections` passed the correction on.
     _implicit(factor).assert_energy_bounded()
 
 

@@ -13,7 +13,6 @@ import pytest
 from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.scene import Scene
 from tests.stability.scenario import Run, blob, scene
-from tests.stability.test_01_stiff_springs import STIFF_CONTACT_ENERGY
 
 
 def _large_step(**keys) -> dict:
@@ -48,6 +47,7 @@ def test_a_large_step_with_the_stiff_integrator_runs_as_asked():
     _implicit().assert_at_rest_and_clean()
 
 
-@pytest.mark.xfail(strict=True, reason=STIFF_CONTACT_ENERGY.replace("here 9 and 92", "here 15"))
 def test_a_large_step_with_the_stiff_integrator_keeps_the_energy_bound():
+    # Before `spread_contact_corrections` the contact stage alone pushed the rim out
+    # against springs of omega h = 15, storing far more energy than the impact removed.
     _implicit().assert_energy_bounded()

@@ -11,9 +11,7 @@ Bodies have some damping (at least 0.1 N s/m): an undamped, perfectly elastic bo
 under random forcing heats up without bound, physically, until its deformation takes
 its stiffest mode past any explicit integrator's limit (the strict xfail below). A
 drawn scene the build refuses (forward Euler on undamped forces: unstable at every
-step) is not a valid scene and is rejected. The energy bound is not asserted for
-implicit Euler past omega h = 1, where contacts add energy to the stiff springs (the
-strict xfails of scenarios 1 and 2). The examples are derandomized, so the default run
+step) is not a valid scene and is rejected. The examples are derandomized, so the default run
 is the same every time; runs with many more examples (150) have found nearly elastic
 (e ~ 0.95), lightly damped stiff boxes whose energy grows at impact beyond the bound
 (docs/stability.md, limitations), and nothing else.
@@ -26,7 +24,6 @@ import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
 
-from squishy_env.physics.health import body_modes
 from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.scene import Scene
 from tests.stability.scenario import Run, scene
@@ -95,9 +92,7 @@ def _random_full_force(body, dt, substeps, integrator, seed):
         run.step(full * direction)  # finite state asserted every step
     health = run.world.health(run.state)
     assert health["finite"].all() and np.isfinite(health["max_penetration"]).all()
-    omega = max(m[0] for m in body_modes(model, run.world.layout, run.world.stages))
-    if integrator != "implicit_euler" or omega * run.world.substep <= 1.0:
-        run.assert_energy_bounded()
+    run.assert_energy_bounded()
 
 
 @pytest.mark.xfail(
