@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
+from squishy_env.physics.world import all_finite
 from squishy_env.render import FrameView, SceneView
 from squishy_env.task import DropTask, TaskConfig
 
@@ -31,7 +32,7 @@ def check_action(action: Any, space: spaces.Box) -> np.ndarray:
     array = np.asarray(action, dtype=np.float64)
     if array.shape != space.shape:
         raise ValueError(f"action must have shape {space.shape}, got {array.shape}")
-    if not np.isfinite(array).all():
+    if not all_finite(array):
         raise ValueError(f"action must be finite, got {array}")
     return array
 

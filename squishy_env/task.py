@@ -191,6 +191,10 @@ class DropTask:
             success=np.zeros(num_worlds, dtype=np.bool_),
         )
         self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
+        self._actions = np.zeros((num_worlds, self.action_dim))
+        """The last step's actions, clipped to [-1, 1]."""
+        # What the compiled kernels take: named tuples as plain tuples (see `judge_step`).
+        self._squishy_fields, self._episode_fields = tuple(self.squishy), tuple(self.episodes)
 
     # --- reset ---------------------------------------------------------------------
 
@@ -223,8 +227,8 @@ class DropTask:
                 self.world.place_static(w, index, position)
             self.pad_x[w] = pad_x
             self.wind[w] = wind
-        start_episodes(self.state.positions, self.state.velocities, mask, self.squishy,
-                       self.pad_x, self.episodes)  # fmt: skip
+        start_episodes(self.state.positions, self.state.velocities, mask,
+                       self._squishy_fields, self.pad_x, self._episode_fields)  # fmt: skip
 
     def _peg_position(self, rng: np.random.Generator) -> tuple[float, float]:
         return (
@@ -240,11 +244,11 @@ class DropTask:
 
         Returns reward (N,) float64, terminated (N,) bool, and the info arrays (N,).
         """
-        actions = np.clip(actions, -1.0, 1.0)
-        write_control(actions, self.max_force, self.wind, self.squishy, self.control)
+        write_control(actions, self.max_force, self.wind, self._squishy_fields, self.control,
+                      self._actions)  # fmt: skip
         self.world.step(self.state, self.control)
-        judge_step(self.state.positions, self.state.velocities, actions, self.squishy,
-                   self.pad_x, self.episodes)  # fmt: skip
+        judge_step(self.state.positions, self.state.velocities, self._actions,
+                   self._squishy_fields, self.pad_x, self._episode_fields)  # fmt: skip
         e = self.episodes
         return e.reward.copy(), e.settled | e.unstable, self.infos()
 
@@ -265,7 +269,7 @@ class DropTask:
 
     def observe(self) -> np.ndarray:
         """Float32 (N, obs_dim), every entry in [-1, 1] (non-finite entries become 0)."""
-        write_observations(self.state.positions, self.state.velocities, self.squishy,
+        write_observations(self.state.positions, self.state.velocities, self._squishy_fields,
                            self.pad_x, self.arena, self.config.obs_mode == "full",
                            self._observations)  # fmt: skip
         return self._observations.copy()
@@ -372,8 +376,9 @@ def potential(cx: float, cy: float, pad_x: float, squishy: Squishy) -> float:
 
 
 @njit(cache=True)
-def start_episodes(positions, velocities, mask, squishy: Squishy, pad_x, e: Episodes) -> None:
+def start_episodes(positions, velocities, mask, squishy_fields, pad_x, episode_fields) -> None:
     """Fresh episode state for the worlds where `mask` is True."""
+    squishy, e = Squishy(*squishy_fields), Episodes(*episode_fields)
     for w in range(positions.shape[0]):
         if not mask[w]:
             continue
@@ -389,13 +394,17 @@ def start_episodes(positions, velocities, mask, squishy: Squishy, pad_x, e: Epis
 
 
 @njit(cache=True)
-def judge_step(positions, velocities, actions, squishy: Squishy, pad_x, e: Episodes) -> None:
+def judge_step(positions, velocities, actions, squishy_fields, pad_x, episode_fields) -> None:
     """After the physics step: update every world's episode state and write its reward.
 
     The reward, in one place: 10 (phi' - phi) - 0.05 mean(a^2); at the first touchdown
     -0.5 per m/s of impact speed; on settling +10 max(0, 1 - impact / 6 m/s) on the pad
     or -5 off it; -5 instead of all that when the physics is unstable.
+
+    The task kernels take a `Squishy` and an `Episodes` as plain tuples of their
+    fields: numba types a named tuple on a slow path, about a microsecond per call.
     """
+    squishy, e = Squishy(*squishy_fields), Episodes(*episode_fields)
     for w in range(positions.shape[0]):
         cx, cy, vx, vy, touching, strain, inverted, finite = measure(
             positions, velocities, w, squishy, pad_x[w]
@@ -442,27 +451,31 @@ def judge_step(positions, velocities, actions, squishy: Squishy, pad_x, e: Episo
 
 
 @njit(cache=True)
-def write_control(
-    actions: np.ndarray, max_force: float, wind: np.ndarray, squishy: Squishy, control: np.ndarray
-) -> None:
-    """The squishy's control forces, N, into `control` (N, P, 2) from `actions` in
-    [-1, 1]: (N, 2), one force shared by its points, or (N, 2 n), one per point; each
-    point gets its share of max_force (N) per axis, plus its share of the wind (N, (N,))."""
+def write_control(actions, max_force: float, wind, squishy_fields, control, clipped) -> None:
+    """The squishy's control forces, N, into `control` (N, P, 2) from `actions` clipped
+    to [-1, 1] (written to `clipped`): (N, 2), one force shared by its points, or
+    (N, 2 n), one per point; each point gets its share of max_force (N) per axis, plus
+    its share of the wind (N, (N,))."""
+    squishy = Squishy(*squishy_fields)
+    for w in range(actions.shape[0]):
+        for a in range(actions.shape[1]):
+            clipped[w, a] = min(1.0, max(-1.0, actions[w, a]))
     n = squishy.stop - squishy.start
     per_point = max_force / n
     shared = actions.shape[1] == 2
     for w in range(actions.shape[0]):
         for k in range(n):
             a = 0 if shared else 2 * k
-            control[w, squishy.start + k, 0] = actions[w, a] * per_point + wind[w] / n
-            control[w, squishy.start + k, 1] = actions[w, a + 1] * per_point
+            control[w, squishy.start + k, 0] = clipped[w, a] * per_point + wind[w] / n
+            control[w, squishy.start + k, 1] = clipped[w, a + 1] * per_point
 
 
 @njit(cache=True)
-def write_observations(positions, velocities, squishy: Squishy, pad_x, arena, full, out) -> None:
+def write_observations(positions, velocities, squishy_fields, pad_x, arena, full, out) -> None:
     """The observation of every world into `out` (N, obs_dim) float32: positions scaled
     to [-1, 1] over the arena, then (if `full`) velocities / VELOCITY_SCALE and the pad's
     x and width; clipped to [-1, 1], non-finite values as 0 (or +-1 for infinities)."""
+    squishy = Squishy(*squishy_fields)
     for w in range(positions.shape[0]):
         k = 0
         for p in range(squishy.start, squishy.stop):

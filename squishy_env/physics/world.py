@@ -105,6 +105,13 @@ def uncounted_model(m: Model) -> Model:
     )
 
 
+@njit(cache=True)
+def all_finite(a: np.ndarray) -> bool:
+    """Whether every entry of `a` is finite: compiled, as NumPy's call overhead on the
+    step's small arrays is several times the check itself."""
+    return np.isfinite(a).all()
+
+
 class Programs(NamedTuple):
     """What one substep runs: codes from FORCE_STAGES, INTEGRATORS and CONTACT_STAGES."""
 
@@ -146,10 +153,12 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
 
 
 @njit(cache=True)
-def advance_serial(programs, substeps, h, x, v, control, model_fields, work_fields) -> None:
-    """Advance every world, one after another. `model_fields` and `work_fields` are the
-    fields of the `Model` and `Workspace` as plain tuples: numba checks the type of a
-    named tuple of many arrays on a slow path, a few microseconds per call."""
+def advance_serial(program_fields, substeps, h, x, v, control, model_fields, work_fields) -> None:
+    """Advance every world, one after another. `program_fields`, `model_fields` and
+    `work_fields` are the fields of the `Programs`, `Model` and `Workspace` as plain
+    tuples: numba checks the type of a named tuple on a slow path, about a microsecond
+    per call for the three fields of `Programs` alone."""
+    programs = Programs(*program_fields)
     m, work = uncounted_model(Model(*model_fields)), Workspace(*work_fields)
     for w in range(x.shape[0]):
         advance_world(w, programs, substeps, h, x, v, control, m, work)
@@ -163,8 +172,9 @@ def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> 
 
 
 @njit(cache=True)
-def advance_parallel(programs, substeps, h, x, v, control, model_fields, work_fields) -> None:
+def advance_parallel(program_fields, substeps, h, x, v, control, model_fields, work_fields) -> None:
     """`advance_serial` with the worlds split over numba's threads."""
+    programs = Programs(*program_fields)
     m, work = uncounted_model(Model(*model_fields)), Workspace(*work_fields)
     _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
 
@@ -259,6 +269,7 @@ class World:
             penetration=np.zeros(num_worlds),
         )
         self._advance = advance_parallel if num_worlds >= PARALLEL_MIN_WORLDS else advance_serial
+        self._program_fields = tuple(self.programs)
         self._model_fields, self._work_fields = tuple(model), tuple(self.work)
 
     @property
@@ -352,11 +363,11 @@ class World:
                 raise ValueError("control given, but the scene does not declare 'control'")
             if control.shape != expected:
                 raise ValueError(f"control must have shape {expected}, got {control.shape}")
-            if not np.isfinite(control).all():
-                raise ValueError("control contains non-finite values")
             control = np.ascontiguousarray(control, dtype=np.float64)
+            if not all_finite(control):
+                raise ValueError("control contains non-finite values")
         self._advance(
-            self.programs,
+            self._program_fields,
             self.substeps,
             self.substep,
             state.positions,
