@@ -203,24 +203,31 @@ def resolve_contact(
     impact = min(-relative_normal_velocity(v_start, p, i, j, t, nx, ny), -approach)
     bounce = restitution * impact if impact > m.restitution_threshold else 0.0
     impulse = (bounce - approach) / weight
-    apply_impulse(v, m, p, i, j, t, impulse * nx, impulse * ny)
+    apply_impulse(v, m.point_inverse_masses, p, i, j, t, impulse * nx, impulse * ny)
     return impulse, weight
 
 
 @njit(cache=True)
 def apply_impulse(
-    v: np.ndarray, m: Model, p: int, i: int, j: int, t: float, jx: float, jy: float
+    v: np.ndarray,
+    inverse_masses: np.ndarray,
+    p: int,
+    i: int,
+    j: int,
+    t: float,
+    jx: float,
+    jy: float,
 ) -> None:
     """Impulse (jx, jy) on point p, and its opposite on the edge (i, j) at t (p = -1:
     a static vertex, i = j = -1: a static edge; neither moves)."""
     if p >= 0:
-        v[p, 0] += m.point_inverse_masses[p] * jx
-        v[p, 1] += m.point_inverse_masses[p] * jy
+        v[p, 0] += inverse_masses[p] * jx
+        v[p, 1] += inverse_masses[p] * jy
     if i >= 0:
-        v[i, 0] -= m.point_inverse_masses[i] * (1.0 - t) * jx
-        v[i, 1] -= m.point_inverse_masses[i] * (1.0 - t) * jy
-        v[j, 0] -= m.point_inverse_masses[j] * t * jx
-        v[j, 1] -= m.point_inverse_masses[j] * t * jy
+        v[i, 0] -= inverse_masses[i] * (1.0 - t) * jx
+        v[i, 1] -= inverse_masses[i] * (1.0 - t) * jy
+        v[j, 0] -= inverse_masses[j] * t * jx
+        v[j, 1] -= inverse_masses[j] * t * jy
 
 
 @njit(cache=True)
@@ -686,9 +693,15 @@ def enforce_area_floors(x: np.ndarray, v: np.ndarray, m: Model) -> None:
 
 
 @njit(cache=True)
-def apply_friction(v, m: Model, ints, floats, count: int) -> None:
+def apply_friction(
+    v: np.ndarray, inverse_masses: np.ndarray, ints: np.ndarray, floats: np.ndarray, count: int
+) -> None:
     """Coulomb friction for each recorded contact: the tangential impulse that would
-    stop the sliding, capped at mu times the contact's normal impulse."""
+    stop the sliding, capped at mu times the contact's normal impulse.
+
+    It takes the inverse masses (1/kg, (P,)), not the `Model`: a call numba does not
+    inline pays for every array it is passed, and with all 24 this stage cost about
+    twenty times its arithmetic (a sixth of a resting blob's substep)."""
     for c in range(count):
         p, i, j = ints[c, C_POINT], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
         t, nx, ny = floats[c, C_T], floats[c, C_NX], floats[c, C_NY]
@@ -698,7 +711,7 @@ def apply_friction(v, m: Model, ints, floats, count: int) -> None:
             continue
         slide = relative_normal_velocity(v, p, i, j, t, -ny, nx)  # along the tangent
         tangent_impulse = min(cap, max(-cap, -slide / weight))
-        apply_impulse(v, m, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
+        apply_impulse(v, inverse_masses, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
 
 
 @njit(cache=True, inline="always")  # see world.py: a call copies all of Model
@@ -723,5 +736,5 @@ def resolve_contacts(
         elif stage == AREA_FLOOR:
             enforce_area_floors(x, v, m)
         elif stage == FRICTION:
-            apply_friction(v, m, ints, floats, count)
+            apply_friction(v, m.point_inverse_masses, ints, floats, count)
     return count
