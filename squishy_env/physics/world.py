@@ -120,6 +120,15 @@ class Programs(NamedTuple):
     contacts: np.ndarray
 
 
+@njit(cache=True, inline="always")
+def copy_points(destination: np.ndarray, source: np.ndarray) -> None:
+    """destination[:] = source for (P, 2) arrays, written as a loop: numba's slice
+    assignment costs about five times as much on arrays this small."""
+    for p in range(source.shape[0]):
+        destination[p, 0] = source[p, 0]
+        destination[p, 1] = source[p, 1]
+
+
 @njit(cache=True)
 def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     """Advance world `w` by `substeps` substeps of `h` seconds."""
@@ -134,11 +143,11 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
     implicit = programs.integrator == IMPLICIT_EULER
     for _ in range(substeps):
-        start_x[:] = xw
-        start_v[:] = vw
+        copy_points(start_x, xw)
+        copy_points(start_v, vw)
         integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, h)
         if implicit:
-            scratch[POSITIONS_BEFORE_CONTACTS][:] = xw
+            copy_points(scratch[POSITIONS_BEFORE_CONTACTS], xw)
         work.contact_counts[w] = resolve_contacts(
             contacts, xw, start_x, vw, start_v, m, vertices, boxes, loop, start_loop,
             body_boxes, ints, floats, h,
