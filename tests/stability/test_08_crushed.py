@@ -15,43 +15,57 @@ import pytest
 from squishy_env.physics.scene import Scene
 from tests.stability.scenario import Run, blob, box, scene, slab
 
-SQUISHY = {"shape_stiffness": 6000.0}
+SHAPE_STIFFNESS = 6000.0
+"""N/m: the blob of these tests (it must carry many times its weight)."""
+SQUISHY = {"shape_stiffness": SHAPE_STIFFNESS}
 
 
 SLOT = [slab("left", (4.2, 2.0), (0.5, 4.0)), slab("right", (5.8, 2.0), (0.5, 4.0))]
 """Walls 1.1 m apart, so that the load cannot tip off the blob: a piston."""
 
 
-PISTON_THROUGH_BLOB = (
-    "a 100 kg piston sinks through a 1 kg blob held in a slot: with a mass ratio of 100 "
-    "the positional correction moves the blob's points, not the piston, and the blob's "
-    "points, squeezed with no crossing to go by, leave by its side edges and end above it"
+OVERLOAD = (
+    "100 kg on a blob of shape stiffness 6000 N/m, which resists about 1.5 kN per m of "
+    "compression (a 30 kg load dropped 5 cm stops 0.43 m down): the 100 kg load needs more "
+    "than the blob's 1 m height, so it is crushed flat against the floor, and with no "
+    "self-contact "
+    "its outline folds through itself and turns inside out. (The 1:100 mass ratio itself "
+    "is carried: the same load on a blob stiff enough for it passes.)"
 )
 
 
-@pytest.mark.parametrize(
-    "mass",
-    [
-        10.0,
-        30.0,
-        pytest.param(100.0, marks=pytest.mark.xfail(strict=True, reason=PISTON_THROUGH_BLOB)),
-    ],
-)
-def test_a_blob_under_a_heavy_box(mass):
+def _blob_under_a_box(mass: float, shape_stiffness: float) -> Run:
     bodies = [
-        blob("squishy", (5.0, 0.5 + 1e-3), **SQUISHY),
+        blob("squishy", (5.0, 0.5 + 1e-3), shape_stiffness=shape_stiffness),
         box("load", (5.0, 1.25), (1.04, 0.4), mass=mass, stiffness=500.0 * mass,
             damping=mass, friction=0.1),
     ]  # fmt: skip
     run = Run(scene(bodies, statics=SLOT))
     run.run(300)
     run.run_until_rest(1200)
+    return run
+
+
+@pytest.mark.parametrize(
+    ("mass", "shape_stiffness"),
+    [(10.0, SHAPE_STIFFNESS), (30.0, SHAPE_STIFFNESS), (100.0, 20_000.0)],
+)
+def test_a_blob_under_a_heavy_box(mass, shape_stiffness):
+    # 100 kg on 1 kg: the contacts carry a 1:100 mass ratio once the blob is stiff
+    # enough to hold the weight (20,000 N/m: it rests 0.44 m down, at 0.77 of its area).
+    run = _blob_under_a_box(mass, shape_stiffness)
     run.assert_energy_bounded()
     run.assert_at_rest_and_clean()
     # Squashed but carrying the box: the box rests on it, not on the floor.
     load = run.state.positions[0, run.outlines[1]]
     assert load[:, 1].min() > 0.1
     assert 0.3 < run.area_ratio("squishy")[0] < 1.0
+
+
+@pytest.mark.xfail(strict=True, reason=OVERLOAD)
+def test_a_blob_under_a_load_it_cannot_carry():
+    run = _blob_under_a_box(100.0, SHAPE_STIFFNESS)  # inversion is checked every step
+    run.assert_at_rest_and_clean()
 
 
 def test_a_blob_between_closing_walls():
