@@ -385,8 +385,8 @@ def implicit_euler(
     (`solve_system`). Pinned points have infinite mass: their rows are removed from
     the system (dv = 0 there). A scene without the "springs" stage has K = D = 0, and
     the method is then exactly v += a h, x += v h. After the contact stages,
-    `spread_contact_corrections` passes what they did to the contact points on to the
-    rest of each body through the same system.
+    `spread_contact_corrections` passes their position corrections on to the rest of
+    each body through the same system.
 
     What it buys: stable at any step for any spring stiffness. What it costs:
     numerical damping. On an undamped oscillator of angular frequency omega it
