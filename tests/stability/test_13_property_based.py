@@ -7,12 +7,11 @@ step, the substeps and the integrator; every step each point gets a full-strengt
 a random direction. The run must stay finite, report finite health, and its energy
 must never grow beyond what the pushes put in.
 
-Bodies have some damping (at least 0.1 N s/m): an undamped, perfectly elastic body
-under random forcing heats up without bound, physically, until its deformation takes
-its stiffest mode past any explicit integrator's limit (the strict xfail below). A
-drawn scene the build refuses (forward Euler on undamped forces: unstable at every
-step) is not a valid scene and is rejected. The examples are derandomized, so the default run
-is the same every time; runs with many more examples (150) have found nearly elastic
+Bodies have some damping (at least 0.1 N s/m): an undamped, perfectly elastic,
+frictionless body pushed this hard reaches speeds at which its contacts add energy,
+until it turns non-finite (the strict xfail below). A drawn scene the build refuses
+(forward Euler on undamped forces: unstable at every step) is not a valid scene and is
+rejected. The examples are derandomized, so the default run is the same every time; runs with many more examples (150) have found nearly elastic
 (e ~ 0.95), lightly damped stiff boxes whose energy grows at impact beyond the bound
 (docs/stability.md, limitations), and nothing else.
 """
@@ -97,9 +96,11 @@ def _random_full_force(body, dt, substeps, integrator, seed):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="an undamped, perfectly elastic blob (k = 50 N/m) heated by random full-force "
-    "pushes for 2000 steps deforms until its stiffest mode passes symplectic Euler's "
-    "limit: the energy grows beyond the work done, then the state turns non-finite",
+    reason="an undamped, perfectly elastic, frictionless blob (k = 50 N/m) pushed at full "
+    "force gains energy at its contacts: the total jumps only in steps with a floor or wall "
+    "contact, once its points reach 30-70 m/s and move a large part of its size per "
+    "substep, until the state turns non-finite; with the static contacts off the same run "
+    "stays finite (docs/stability.md)",
 )
 def test_an_undamped_elastic_blob_under_random_full_force():
     body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1.0], "mass": 1.0,
