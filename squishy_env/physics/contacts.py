@@ -471,7 +471,7 @@ def segment_box_overlaps(sx, sy, px, py, boxes, c) -> bool:
     )
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # a stage: see world.py
 def collide_static(
     x, x_start, v, v_start, m: Model, vertices, boxes, loop, start_loop, body_boxes, ints,
     floats, count: int, h: float,
@@ -528,7 +528,7 @@ def collide_static(
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # a stage: see world.py
 def collide_static_vertices(
     x, x_start, v, v_start, m: Model, vertices, boxes, loop, start_loop, body_boxes, ints,
     floats, count: int,
@@ -638,7 +638,7 @@ def collide_bodies(
     return count
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # a stage: see world.py
 def enforce_area_floors(x: np.ndarray, v: np.ndarray, m: Model) -> None:
     """Keep each body's outline area A at or above its floor (`body_area_floors`): a
     one-sided constraint C = A - A_floor >= 0 on the outline points, like a contact.
@@ -714,7 +714,7 @@ def apply_friction(
         apply_impulse(v, inverse_masses, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
 
 
-@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
 def resolve_contacts(
     program, x, x_start, v, v_start, m: Model, static_vertices, static_boxes, loop, start_loop,
     body_boxes, ints, floats, h,

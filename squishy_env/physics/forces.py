@@ -140,7 +140,7 @@ def best_fit_frame(x: np.ndarray, m: Model, body: int):
     return cx, cy, np.cos(angle), np.sin(angle)
 
 
-@njit(cache=True, inline="always")  # per point: a call would copy all of Model
+@njit(cache=True, inline="always")  # per point: a call would pay for every array of Model
 def goal_offset(x: np.ndarray, m: Model, p: int, cx: float, cy: float, c: float, s: float):
     """(g_p - x_p), m: from point p to its goal, its rest offset placed by the frame
     (cx, cy, cos c, sin s) of `best_fit_frame`."""
@@ -193,7 +193,7 @@ def add_control(control: np.ndarray, f: np.ndarray) -> None:
         f[p, 1] += control[p, 1]
 
 
-@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
 def accumulate_forces(
     program: np.ndarray,
     x: np.ndarray,

@@ -61,7 +61,7 @@ def integrator_code(name: str) -> int:
     return INTEGRATORS[name]
 
 
-@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
 def semi_implicit_euler(
     program: np.ndarray,
     x: np.ndarray,
@@ -108,7 +108,7 @@ def forward_euler(
         v[p, 1] += f[p, 1] * w * h
 
 
-@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
 def velocity_verlet(
     program: np.ndarray,
     x: np.ndarray,
@@ -495,7 +495,7 @@ def spread_contact_corrections(
                 v[i, k] += correction[i, k] / h
 
 
-@njit(cache=True, inline="always")  # see world.py: a call copies all of Model
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
 def integrate(
     integrator: int,
     program: np.ndarray,

@@ -52,10 +52,13 @@ PARALLEL_MIN_WORLDS = 4
 # functions taking the 24 arrays of `Model`, so those updates were more than half of
 # a step's time (and, on shared arrays, made both threads contend). Inside a step the
 # arrays are therefore uncounted views: the same memory, without a reference count;
-# `World` and `State` own the arrays and outlive the call. A call that is not inlined
-# still copies all of them, so the small dispatching stages of every substep (the
-# integrator switch, the default integrators, the force and contact programs) are
-# inlined into the step (about 12% of a one-world step, measured interleaved).
+# `World` and `State` own the arrays and outlive the call. A call that neither numba
+# nor LLVM inlines still pays for every array it is passed (about 150 ns for the 24 of
+# `Model`, measured in a compiled loop), so the dispatching stages of every substep
+# (the integrator switch, the default integrators, the force and contact programs)
+# and the static-contact and area-floor stages are inlined into the step, and
+# friction takes only the inverse masses. (Inlining the body-contact stage as well
+# made the two-body scenes slower.)
 
 
 @intrinsic

@@ -11,9 +11,10 @@ Bodies have some damping (at least 0.1 N s/m): an undamped, perfectly elastic,
 frictionless body pushed this hard reaches speeds at which its contacts add energy,
 until it turns non-finite (the strict xfail below). A drawn scene the build refuses
 (forward Euler on undamped forces: unstable at every step) is not a valid scene and is
-rejected. The examples are derandomized, so the default run is the same every time; runs with many more examples (150) have found nearly elastic
-(e ~ 0.95), lightly damped stiff boxes whose energy grows at impact beyond the bound
-(docs/stability.md, limitations), and nothing else.
+rejected. The examples are derandomized, so the default run is the same every time;
+runs with many more examples (150) have found nearly elastic (e ~ 0.95), lightly
+damped stiff boxes whose energy grows at impact beyond the bound (docs/stability.md,
+limitations), and nothing else.
 """
 
 from __future__ import annotations
