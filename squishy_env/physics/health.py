@@ -24,6 +24,8 @@ import numpy as np
 from numba import njit
 
 from squishy_env.physics.contacts import (
+    box_meets,
+    boxes_overlap,
     closest_edge,
     compute_body_boxes,
     gather_outline,
@@ -258,38 +260,44 @@ def world_penetration(x, m: Model, static_vertices, static_boxes, loop, boxes) -
     depth = 0.0
     compute_body_boxes(x, m, boxes)
     for b in range(num_bodies):
-        for k in range(m.body_outline_ranges[b, 0], m.body_outline_ranges[b, 1]):
-            p = m.outline_points[k]
-            px, py = x[p, 0], x[p, 1]
-            for c in range(m.static_ranges.shape[0]):
-                if not in_box(px, py, static_boxes, c):
-                    continue
-                poly = static_vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
-                if point_in_polygon(px, py, poly, poly.shape[0]):
-                    edge, _, d, _, _ = closest_edge(px, py, poly, poly.shape[0])
+        first, stop = m.body_outline_ranges[b, 0], m.body_outline_ranges[b, 1]
+        for c in range(m.static_ranges.shape[0]):
+            if not box_meets(boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], static_boxes, c):
+                continue  # broadphase: no point of b is in collider c's box
+            poly = static_vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
+            corners = poly.shape[0]
+            for k in range(first, stop):
+                px, py = x[m.outline_points[k], 0], x[m.outline_points[k], 1]
+                if in_box(px, py, static_boxes, c) and point_in_polygon(px, py, poly, corners):
+                    edge, _, d, _, _ = closest_edge(px, py, poly, corners)
                     if edge >= 0:
                         depth = max(depth, d)
-            for target in range(num_bodies):
-                if target == b or not in_box(px, py, boxes, target):
-                    continue
-                n = gather_outline(x, m, target, loop)
-                if point_in_polygon(px, py, loop, n):
+        for target in range(num_bodies):
+            if target == b or not boxes_overlap(boxes, b, target):
+                continue
+            n = gather_outline(x, m, target, loop)
+            for k in range(first, stop):
+                px, py = x[m.outline_points[k], 0], x[m.outline_points[k], 1]
+                if in_box(px, py, boxes, target) and point_in_polygon(px, py, loop, n):
                     edge, _, d, _, _ = closest_edge(px, py, loop, n)
                     if edge >= 0:
                         depth = max(depth, d)
     # Static corners inside a body (a body impaled on a thin collider).
     for b in range(num_bodies):
         n = 0
-        for q in range(static_vertices.shape[0]):
-            vx, vy = static_vertices[q, 0], static_vertices[q, 1]
-            if not in_box(vx, vy, boxes, b):
-                continue
-            if n == 0:
-                n = gather_outline(x, m, b, loop)
-            if point_in_polygon(vx, vy, loop, n):
-                edge, _, d, _, _ = closest_edge(vx, vy, loop, n)
-                if edge >= 0:
-                    depth = max(depth, d)
+        for c in range(m.static_ranges.shape[0]):
+            if not box_meets(boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], static_boxes, c):
+                continue  # no corner of c is in b's box
+            for q in range(m.static_ranges[c, 0], m.static_ranges[c, 1]):
+                vx, vy = static_vertices[q, 0], static_vertices[q, 1]
+                if not in_box(vx, vy, boxes, b):
+                    continue
+                if n == 0:
+                    n = gather_outline(x, m, b, loop)
+                if point_in_polygon(vx, vy, loop, n):
+                    edge, _, d, _, _ = closest_edge(vx, vy, loop, n)
+                    if edge >= 0:
+                        depth = max(depth, d)
     return depth
 
 
