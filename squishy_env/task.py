@@ -459,7 +459,7 @@ def write_control(actions, max_force: float, wind, squishy_fields, control, clip
     squishy = Squishy(*squishy_fields)
     for w in range(actions.shape[0]):
         for a in range(actions.shape[1]):
-            clipped[w, a] = min(1.0, max(-1.0, actions[w, a]))
+            clipped[w, a] = _bounded(actions[w, a])
     n = squishy.stop - squishy.start
     per_point = max_force / n
     shared = actions.shape[1] == 2
@@ -493,6 +493,7 @@ def write_observations(positions, velocities, squishy_fields, pad_x, arena, full
 
 @njit(cache=True)
 def _bounded(value: float) -> float:
+    """`value` clipped to [-1, 1]; NaN as 0."""
     if np.isnan(value):
         return 0.0
     return min(1.0, max(-1.0, value))

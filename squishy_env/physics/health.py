@@ -249,6 +249,16 @@ def stable_substeps(
 # --- health figures while running ------------------------------------------------------
 
 
+@njit(cache=True, inline="always")
+def depth_inside(px: float, py: float, loop: np.ndarray, n: int) -> float:
+    """m: how far (px, py) lies inside the polygon `loop[:n]` (its distance to the
+    closest edge), 0 if it is outside."""
+    if not point_in_polygon(px, py, loop, n):
+        return 0.0
+    edge, _, distance, _, _ = closest_edge(px, py, loop, n)
+    return distance if edge >= 0 else 0.0
+
+
 @njit(cache=True)
 def world_penetration(x, m: Model, static_vertices, static_boxes, loop, boxes) -> float:
     """m: the deepest any outline point of one world lies inside a static collider or
@@ -261,43 +271,32 @@ def world_penetration(x, m: Model, static_vertices, static_boxes, loop, boxes) -
     compute_body_boxes(x, m, boxes)
     for b in range(num_bodies):
         first, stop = m.body_outline_ranges[b, 0], m.body_outline_ranges[b, 1]
+        n = 0  # b's outline is gathered into `loop` only if a static corner needs it
         for c in range(m.static_ranges.shape[0]):
             if not box_meets(boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], static_boxes, c):
-                continue  # broadphase: no point of b is in collider c's box
+                continue  # broadphase: no point of b in c's box, no corner of c in b's
             poly = static_vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
             corners = poly.shape[0]
             for k in range(first, stop):
                 px, py = x[m.outline_points[k], 0], x[m.outline_points[k], 1]
-                if in_box(px, py, static_boxes, c) and point_in_polygon(px, py, poly, corners):
-                    edge, _, d, _, _ = closest_edge(px, py, poly, corners)
-                    if edge >= 0:
-                        depth = max(depth, d)
+                if in_box(px, py, static_boxes, c):
+                    depth = max(depth, depth_inside(px, py, poly, corners))
+            # Static corners inside the body (a body impaled on a thin collider).
+            for q in range(corners):
+                vx, vy = poly[q, 0], poly[q, 1]
+                if not in_box(vx, vy, boxes, b):
+                    continue
+                if n == 0:
+                    n = gather_outline(x, m, b, loop)
+                depth = max(depth, depth_inside(vx, vy, loop, n))
         for target in range(num_bodies):
             if target == b or not boxes_overlap(boxes, b, target):
                 continue
             n = gather_outline(x, m, target, loop)
             for k in range(first, stop):
                 px, py = x[m.outline_points[k], 0], x[m.outline_points[k], 1]
-                if in_box(px, py, boxes, target) and point_in_polygon(px, py, loop, n):
-                    edge, _, d, _, _ = closest_edge(px, py, loop, n)
-                    if edge >= 0:
-                        depth = max(depth, d)
-    # Static corners inside a body (a body impaled on a thin collider).
-    for b in range(num_bodies):
-        n = 0
-        for c in range(m.static_ranges.shape[0]):
-            if not box_meets(boxes[b, 0], boxes[b, 1], boxes[b, 2], boxes[b, 3], static_boxes, c):
-                continue  # no corner of c is in b's box
-            for q in range(m.static_ranges[c, 0], m.static_ranges[c, 1]):
-                vx, vy = static_vertices[q, 0], static_vertices[q, 1]
-                if not in_box(vx, vy, boxes, b):
-                    continue
-                if n == 0:
-                    n = gather_outline(x, m, b, loop)
-                if point_in_polygon(vx, vy, loop, n):
-                    edge, _, d, _, _ = closest_edge(vx, vy, loop, n)
-                    if edge >= 0:
-                        depth = max(depth, d)
+                if in_box(px, py, boxes, target):
+                    depth = max(depth, depth_inside(px, py, loop, n))
     return depth
 
 

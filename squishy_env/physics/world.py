@@ -164,14 +164,19 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     work.penetration[w] = depth
 
 
+@njit(cache=True, inline="always")
+def step_inputs(program_fields, model_fields, work_fields):
+    """(Programs, Model as uncounted views, Workspace) from the plain tuples of their
+    fields that the step takes: numba checks the type of a named tuple on a slow path,
+    about a microsecond per call for the three fields of `Programs` alone."""
+    programs = Programs(*program_fields)
+    return programs, uncounted_model(Model(*model_fields)), Workspace(*work_fields)
+
+
 @njit(cache=True)
 def advance_serial(program_fields, substeps, h, x, v, control, model_fields, work_fields) -> None:
-    """Advance every world, one after another. `program_fields`, `model_fields` and
-    `work_fields` are the fields of the `Programs`, `Model` and `Workspace` as plain
-    tuples: numba checks the type of a named tuple on a slow path, about a microsecond
-    per call for the three fields of `Programs` alone."""
-    programs = Programs(*program_fields)
-    m, work = uncounted_model(Model(*model_fields)), Workspace(*work_fields)
+    """Advance every world, one after another (the fields as in `step_inputs`)."""
+    programs, m, work = step_inputs(program_fields, model_fields, work_fields)
     for w in range(x.shape[0]):
         advance_world(w, programs, substeps, h, x, v, control, m, work)
 
@@ -186,8 +191,7 @@ def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> 
 @njit(cache=True)
 def advance_parallel(program_fields, substeps, h, x, v, control, model_fields, work_fields) -> None:
     """`advance_serial` with the worlds split over numba's threads."""
-    programs = Programs(*program_fields)
-    m, work = uncounted_model(Model(*model_fields)), Workspace(*work_fields)
+    programs, m, work = step_inputs(program_fields, model_fields, work_fields)
     _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
 
 
