@@ -40,6 +40,7 @@ from squishy_env.physics.integrators import (
     spread_contact_corrections,
 )
 from squishy_env.physics.model import Layout, Model
+from squishy_env.physics.packing import array2, array3, array4, pack, scalar, vector
 from squishy_env.physics.state import State
 
 PARALLEL_MIN_WORLDS = 4
@@ -77,34 +78,36 @@ def uncounted(a: np.ndarray) -> np.ndarray:
     return carray(_address_as_pointer(a.ctypes.data), a.shape, a.dtype)
 
 
-@njit(cache=True)
-def uncounted_model(m: Model) -> Model:
-    """`m` with every array an uncounted view (tests check that no field is missed)."""
+@njit(cache=True, inline="always")
+def unpacked_model(buffers) -> Model:
+    """`Model` from the buffers of `packing.pack(model)` (a plain tuple), every array
+    an uncounted view of them (tests check that each field comes back unchanged)."""
+    floats, ints, table = uncounted(buffers[0]), uncounted(buffers[1]), buffers[2]
     return Model(
-        uncounted(m.point_inverse_masses),
-        uncounted(m.point_masses),
-        uncounted(m.spring_points),
-        uncounted(m.spring_rest_lengths),
-        uncounted(m.spring_stiffness),
-        uncounted(m.spring_damping),
-        uncounted(m.body_point_ranges),
-        uncounted(m.body_outline_ranges),
-        uncounted(m.outline_points),
-        uncounted(m.body_restitution),
-        uncounted(m.body_friction),
-        uncounted(m.body_gas_constants),
-        uncounted(m.body_min_areas),
-        uncounted(m.static_vertices),
-        uncounted(m.static_ranges),
-        uncounted(m.static_boxes),
-        uncounted(m.static_restitution),
-        uncounted(m.static_friction),
-        uncounted(m.gravity),
-        m.drag,
-        m.restitution_threshold,
-        uncounted(m.body_shape_stiffness),
-        uncounted(m.body_area_floors),
-        uncounted(m.point_rest_offsets),
+        vector(floats, table, 0),  # point_inverse_masses
+        vector(floats, table, 1),  # point_masses
+        array2(ints, table, 2),  # spring_points
+        vector(floats, table, 3),  # spring_rest_lengths
+        vector(floats, table, 4),  # spring_stiffness
+        vector(floats, table, 5),  # spring_damping
+        array2(ints, table, 6),  # body_point_ranges
+        array2(ints, table, 7),  # body_outline_ranges
+        vector(ints, table, 8),  # outline_points
+        vector(floats, table, 9),  # body_restitution
+        vector(floats, table, 10),  # body_friction
+        vector(floats, table, 11),  # body_gas_constants
+        vector(floats, table, 12),  # body_min_areas
+        array2(floats, table, 13),  # static_vertices
+        array2(ints, table, 14),  # static_ranges
+        array2(floats, table, 15),  # static_boxes
+        vector(floats, table, 16),  # static_restitution
+        vector(floats, table, 17),  # static_friction
+        vector(floats, table, 18),  # gravity
+        scalar(floats, table, 19),  # drag
+        scalar(floats, table, 20),  # restitution_threshold
+        vector(floats, table, 21),  # body_shape_stiffness
+        vector(floats, table, 22),  # body_area_floors
+        array2(floats, table, 23),  # point_rest_offsets
     )
 
 
@@ -164,37 +167,6 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     work.penetration[w] = depth
 
 
-@njit(cache=True, inline="always")
-def step_inputs(program_fields, model_fields, work_fields):
-    """(Programs, Model as uncounted views, Workspace) from the plain tuples of their
-    fields that the step takes: numba checks the type of a named tuple on a slow path,
-    about a microsecond per call for the three fields of `Programs` alone."""
-    programs = Programs(*program_fields)
-    return programs, uncounted_model(Model(*model_fields)), Workspace(*work_fields)
-
-
-@njit(cache=True)
-def advance_serial(program_fields, substeps, h, x, v, control, model_fields, work_fields) -> None:
-    """Advance every world, one after another (the fields as in `step_inputs`)."""
-    programs, m, work = step_inputs(program_fields, model_fields, work_fields)
-    for w in range(x.shape[0]):
-        advance_world(w, programs, substeps, h, x, v, control, m, work)
-
-
-@njit(cache=True, parallel=True)
-def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> None:
-    # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
-    for w in prange(x.shape[0]):
-        advance_world(w, programs, substeps, h, x, v, control, m, work)
-
-
-@njit(cache=True)
-def advance_parallel(program_fields, substeps, h, x, v, control, model_fields, work_fields) -> None:
-    """`advance_serial` with the worlds split over numba's threads."""
-    programs, m, work = step_inputs(program_fields, model_fields, work_fields)
-    _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
-
-
 class Workspace(NamedTuple):
     """Per-world arrays the step reads and writes besides the state."""
 
@@ -220,6 +192,61 @@ class Workspace(NamedTuple):
     contact_counts: np.ndarray
     penetration: np.ndarray
     """m, (worlds,): `health.world_penetration` after the last step."""
+
+
+@njit(cache=True, inline="always")
+def unpacked_workspace(buffers) -> Workspace:
+    """`Workspace` from the buffers of `packing.pack(workspace)`, as `unpacked_model`."""
+    floats, ints, table = uncounted(buffers[0]), uncounted(buffers[1]), buffers[2]
+    return Workspace(
+        array3(floats, table, 0),  # forces
+        array4(floats, table, 1),  # scratch
+        array3(floats, table, 2),  # substep_start_positions
+        array3(floats, table, 3),  # substep_start_velocities
+        array3(floats, table, 4),  # static_vertices
+        array3(floats, table, 5),  # static_boxes
+        array3(floats, table, 6),  # loops
+        array3(floats, table, 7),  # start_loops
+        array3(floats, table, 8),  # body_boxes
+        array3(ints, table, 9),  # contact_ints
+        array3(floats, table, 10),  # contact_floats
+        vector(ints, table, 11),  # contact_counts
+        vector(floats, table, 12),  # penetration
+    )
+
+
+@njit(cache=True, inline="always")
+def step_inputs(program_fields, model_buffers, work_buffers):
+    """(Programs, Model, Workspace) from what the step takes: the fields of `Programs`
+    and the buffers of the packed `Model` and `Workspace`, as plain tuples (numba checks
+    the type of a named tuple on a slow path, about a microsecond per call for the
+    three fields of `Programs` alone; see `packing` for the buffers)."""
+    programs = Programs(*program_fields)
+    return programs, unpacked_model(model_buffers), unpacked_workspace(work_buffers)
+
+
+@njit(cache=True)
+def advance_serial(program_fields, substeps, h, x, v, control, model_buffers, work_buffers) -> None:
+    """Advance every world, one after another (the inputs as in `step_inputs`)."""
+    programs, m, work = step_inputs(program_fields, model_buffers, work_buffers)
+    for w in range(x.shape[0]):
+        advance_world(w, programs, substeps, h, x, v, control, m, work)
+
+
+@njit(cache=True, parallel=True)
+def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> None:
+    # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
+    for w in prange(x.shape[0]):
+        advance_world(w, programs, substeps, h, x, v, control, m, work)
+
+
+@njit(cache=True)
+def advance_parallel(
+    program_fields, substeps, h, x, v, control, model_buffers, work_buffers
+) -> None:
+    """`advance_serial` with the worlds split over numba's threads."""
+    programs, m, work = step_inputs(program_fields, model_buffers, work_buffers)
+    _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
 
 
 class World:
@@ -251,7 +278,8 @@ class World:
             raise ValueError(f"unknown effects {unknown}; valid effects: {valid}")
         if num_worlds < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
-        self.model = model
+        self.model, packed_model = pack(model)
+        """The scene's arrays, as views of the buffers the step is passed."""
         self.layout = layout
         self.integrator = integrator
         self.dt = float(dt)
@@ -269,24 +297,26 @@ class World:
         shape = (num_worlds, model.num_points, 2)
         self._zero_control = np.zeros(shape)
         contacts = contact_buffers(model, num_worlds)
-        self.work = Workspace(
-            forces=np.zeros(shape),
-            scratch=np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
-            substep_start_positions=np.zeros(shape),
-            substep_start_velocities=np.zeros(shape),
-            static_vertices=np.tile(model.static_vertices, (num_worlds, 1, 1)),
-            static_boxes=np.tile(model.static_boxes, (num_worlds, 1, 1)),
-            loops=contacts.loops,
-            start_loops=contacts.start_loops,
-            body_boxes=contacts.body_boxes,
-            contact_ints=contacts.ints,
-            contact_floats=contacts.floats,
-            contact_counts=contacts.counts,
-            penetration=np.zeros(num_worlds),
+        self.work, packed_work = pack(
+            Workspace(
+                forces=np.zeros(shape),
+                scratch=np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
+                substep_start_positions=np.zeros(shape),
+                substep_start_velocities=np.zeros(shape),
+                static_vertices=np.tile(model.static_vertices, (num_worlds, 1, 1)),
+                static_boxes=np.tile(model.static_boxes, (num_worlds, 1, 1)),
+                loops=contacts.loops,
+                start_loops=contacts.start_loops,
+                body_boxes=contacts.body_boxes,
+                contact_ints=contacts.ints,
+                contact_floats=contacts.floats,
+                contact_counts=contacts.counts,
+                penetration=np.zeros(num_worlds),
+            )
         )
         self._advance = advance_parallel if num_worlds >= PARALLEL_MIN_WORLDS else advance_serial
         self._program_fields = tuple(self.programs)
-        self._model_fields, self._work_fields = tuple(model), tuple(self.work)
+        self._model_buffers, self._work_buffers = tuple(packed_model), tuple(packed_work)
 
     @property
     def contacts(self) -> ContactBuffers:
@@ -389,6 +419,6 @@ class World:
             state.positions,
             state.velocities,
             control,
-            self._model_fields,
-            self._work_fields,
+            self._model_buffers,
+            self._work_buffers,
         )

@@ -19,7 +19,7 @@ from squishy_env.physics.world import (
     PARALLEL_MIN_WORLDS,
     advance_parallel,
     advance_serial,
-    uncounted_model,
+    unpacked_model,
 )
 from tests.physics import helpers as H
 
@@ -305,18 +305,21 @@ def test_a_state_that_is_not_c_contiguous_float64_is_rejected():
 
 
 def test_the_step_sees_every_model_field_unchanged():
-    # The step works on uncounted views of the model's arrays; a field left out of
-    # `uncounted_model` would silently take its default.
+    # The step rebuilds Model from packed buffers field by field, by position; a field
+    # read from the wrong place, or left out, would silently take another's values.
     spec = _busy_scene()
     spec["bodies"][0]["shape_stiffness"] = 300.0
     spec["bodies"][1]["area_floor"] = 0.5
-    model = H.build(spec).model
-    views = uncounted_model(model)
+    spec["drag"] = 0.25
+    model, _ = Scene(spec).model()
+    world = H.build(spec)
+    views = unpacked_model(world._model_buffers)
     assert type(views) is type(model)
     for name in model._fields:
         original, view = getattr(model, name), getattr(views, name)
         if isinstance(original, np.ndarray):
-            assert np.shares_memory(original, view), name
+            assert view.dtype == original.dtype and view.shape == original.shape, name
+            assert np.shares_memory(view, getattr(world.model, name)), name
             np.testing.assert_array_equal(view, original, err_msg=name)
         else:
             assert view == original, name
