@@ -99,7 +99,7 @@ def single_env_split(repeats: int, steps: int = 100) -> tuple[float, float, floa
         lambda: env.step(action),
         lambda: raw.step(action),
         lambda: task.step(batch),
-        lambda: task.world.step(task.state, task.control),
+        lambda: task.world.step(task.state, task.control),  # the physics, with its checks
     )
     times: list[list[float]] = [[] for _ in layers]
     for _ in range(repeats + 1):  # the first round warms up

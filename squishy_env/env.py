@@ -180,11 +180,10 @@ class SquishyDropEnv(gym.Env):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         action = check_action(action, self.action_space)
-        reward, terminated, infos = self.task.step(action[None])
-        info = {key: value[0].item() for key, value in infos.items()}
+        observations, reward, terminated = self.task.step(action[None])
         if self.render_mode == "human":
             self.render()
-        return self.task.observe()[0], float(reward[0]), bool(terminated[0]), False, info
+        return observations[0], float(reward[0]), bool(terminated[0]), False, self.task.info(0)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

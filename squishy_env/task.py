@@ -1,7 +1,8 @@
 """The SquishyDrop task, batched: N worlds' observations, rewards and episode ends as
 (N,) arrays. The single env and the vector env are both thin layers over `DropTask`.
 
-This module knows the physics only through `World`; it knows nothing of pygame.
+This module knows the physics only through `World` (and its compiled `advance_world`, so
+that a task step is one compiled call); it knows nothing of pygame.
 """
 
 from __future__ import annotations
@@ -14,9 +15,10 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from squishy_env.physics.scene import Scene, load_scene
+from squishy_env.physics.world import advance_world, step_inputs
 
 ACTION_MODES = ("centroid", "points")
 OBS_MODES = ("full", "positions")
@@ -193,8 +195,9 @@ class DropTask:
         self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
         self._actions = np.zeros((num_worlds, self.action_dim))
         """The last step's actions, clipped to [-1, 1]."""
-        # What the compiled kernels take: named tuples as plain tuples (see `judge_step`).
+        # What the compiled kernels take: named tuples as plain tuples (see `step_worlds`).
         self._squishy_fields, self._episode_fields = tuple(self.squishy), tuple(self.episodes)
+        self._full_observation = config.obs_mode == "full"
 
     # --- reset ---------------------------------------------------------------------
 
@@ -238,39 +241,51 @@ class DropTask:
 
     # --- step ----------------------------------------------------------------------
 
-    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:
-        """Apply `actions` (N, action_dim), clipped to [-1, 1], and advance one step:
-        forces from the actions -> physics -> judge the step (`judge_step`).
+    def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Apply `actions` (N, action_dim), finite, clipped to [-1, 1], and advance one
+        step, in one compiled call (`step_worlds`).
 
-        Returns reward (N,) float64, terminated (N,) bool, and the info arrays (N,).
+        Returns the observations (N, obs_dim) float32, reward (N,) float64 and
+        terminated (N,) bool; the step's figures are in `infos()` / `info(world)`.
         """
-        write_control(actions, self.max_force, self.wind, self._squishy_fields, self.control,
-                      self._actions)  # fmt: skip
-        self.world.step(self.state, self.control)
-        judge_step(self.state.positions, self.state.velocities, self._actions,
-                   self._squishy_fields, self.pad_x, self._episode_fields)  # fmt: skip
+        if actions.shape != self._actions.shape or actions.dtype != np.float64:
+            raise ValueError(
+                f"actions must be a float64 array of shape {self._actions.shape}, got "
+                f"{actions.dtype} {actions.shape}"
+            )
+        step_worlds(actions, self.max_force, self.wind, self._squishy_fields, self.control,
+                    self._actions, self.state.positions, self.state.velocities,
+                    self.world.compiled_inputs, self.pad_x, self._episode_fields, self.arena,
+                    self._full_observation, self._observations)  # fmt: skip
         e = self.episodes
-        return e.reward.copy(), e.settled | e.unstable, self.infos()
+        return self._observations.copy(), e.reward.copy(), e.settled | e.unstable
 
-    def infos(self) -> dict[str, np.ndarray]:
-        """Per-world figures of the episode so far, (N,) each."""
+    def _info_arrays(self) -> dict[str, np.ndarray]:
         e = self.episodes
         return {
-            "is_success": e.success.copy(),
-            "landing_error": e.landing_error.copy(),
-            "impact_speed": e.impact_speed.copy(),
-            "touched_down": e.touched_down.copy(),
-            "peak_strain": e.peak_strain.copy(),
-            "physics_unstable": e.unstable.copy(),
-            "max_penetration": self.world.penetration.copy(),
+            "is_success": e.success,
+            "landing_error": e.landing_error,
+            "impact_speed": e.impact_speed,
+            "touched_down": e.touched_down,
+            "peak_strain": e.peak_strain,
+            "physics_unstable": e.unstable,
+            "max_penetration": self.world.penetration,
         }
+
+    def infos(self) -> dict[str, np.ndarray]:
+        """Per-world figures of the episode so far, (N,) arrays (copies)."""
+        return {key: value.copy() for key, value in self._info_arrays().items()}
+
+    def info(self, world: int) -> dict[str, Any]:
+        """The same figures for world `world` alone, as Python numbers."""
+        return {key: value.item(world) for key, value in self._info_arrays().items()}
 
     # --- observation and figures ---------------------------------------------------
 
     def observe(self) -> np.ndarray:
         """Float32 (N, obs_dim), every entry in [-1, 1] (non-finite entries become 0)."""
         write_observations(self.state.positions, self.state.velocities, self._squishy_fields,
-                           self.pad_x, self.arena, self.config.obs_mode == "full",
+                           self.pad_x, self.arena, self._full_observation,
                            self._observations)  # fmt: skip
         return self._observations.copy()
 
@@ -394,101 +409,149 @@ def start_episodes(positions, velocities, mask, squishy_fields, pad_x, episode_f
 
 
 @njit(cache=True)
-def judge_step(positions, velocities, actions, squishy_fields, pad_x, episode_fields) -> None:
-    """After the physics step: update every world's episode state and write its reward.
+def step_worlds(actions, max_force, wind, squishy_fields, control, clipped, positions,
+                velocities, world_inputs, pad_x, episode_fields, arena, full,
+                observations) -> None:  # fmt: skip
+    """One task step of every world, in one compiled call (`step_world` says what a
+    step is). One call, since a call from Python costs about 75 ns per array it is
+    passed: as separate calls the stages passed the state and the squishy's arrays
+    again each time.
+
+    `world_inputs` is the world's `compiled_inputs`; with its `parallel` flag the
+    worlds are split over numba's threads. (The parallel loop is here, not in the
+    physics: numba's cache crashes a cached caller of a parallel function from
+    another module, numba issue 8578.) The task kernels take a `Squishy` and an
+    `Episodes` as plain tuples of their fields: numba types a named tuple on a slow
+    path, about a microsecond per call.
+    """
+    squishy, e = Squishy(*squishy_fields), Episodes(*episode_fields)
+    parallel, program_fields, substeps, h, model_buffers, work_buffers = world_inputs
+    programs, m, work = step_inputs(program_fields, model_buffers, work_buffers)
+    if parallel:
+        _step_each_in_parallel(actions, max_force, wind, squishy, control, clipped, positions,
+                               velocities, programs, substeps, h, m, work, pad_x, e, arena,
+                               full, observations)  # fmt: skip
+    else:
+        for w in range(positions.shape[0]):
+            step_world(w, actions, max_force, wind, squishy, control, clipped, positions,
+                       velocities, programs, substeps, h, m, work, pad_x, e, arena, full,
+                       observations)  # fmt: skip
+
+
+@njit(cache=True, parallel=True)
+def _step_each_in_parallel(actions, max_force, wind, squishy, control, clipped, positions,
+                           velocities, programs, substeps, h, m, work, pad_x, e, arena, full,
+                           observations) -> None:  # fmt: skip
+    # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
+    # (The physics' arguments come one by one: a parallel loop takes no nested tuple.)
+    for w in prange(positions.shape[0]):
+        step_world(w, actions, max_force, wind, squishy, control, clipped, positions,
+                   velocities, programs, substeps, h, m, work, pad_x, e, arena, full,
+                   observations)  # fmt: skip
+
+
+@njit(cache=True)
+def step_world(w, actions, max_force, wind, squishy, control, clipped, positions, velocities,
+               programs, substeps, h, m, work, pad_x, e, arena, full,
+               observations) -> None:  # fmt: skip
+    """One task step of world `w`, the stages in order: forces from the actions ->
+    physics -> judge the step (reward, episode end) -> observe."""
+    write_control(w, actions, max_force, wind, squishy, control, clipped)
+    advance_world(w, programs, substeps, h, positions, velocities, control, m, work)
+    judge_step(w, positions, velocities, clipped, squishy, pad_x, e)
+    observe_world(w, positions, velocities, squishy, pad_x, arena, full, observations)
+
+
+@njit(cache=True)
+def judge_step(w, positions, velocities, actions, squishy, pad_x, e) -> None:
+    """After the physics step: update world `w`'s episode state and write its reward.
 
     The reward, in one place: 10 (phi' - phi) - 0.05 mean(a^2); at the first touchdown
     -0.5 per m/s of impact speed; on settling +10 max(0, 1 - impact / 6 m/s) on the pad
     or -5 off it; -5 instead of all that when the physics is unstable.
-
-    The task kernels take a `Squishy` and an `Episodes` as plain tuples of their
-    fields: numba types a named tuple on a slow path, about a microsecond per call.
     """
-    squishy, e = Squishy(*squishy_fields), Episodes(*episode_fields)
-    for w in range(positions.shape[0]):
-        cx, cy, vx, vy, touching, strain, inverted, finite = measure(
-            positions, velocities, w, squishy, pad_x[w]
-        )
-        e.unstable[w] = inverted or not finite
-        if e.unstable[w]:
-            e.reward[w] = OFF_PAD_PENALTY
-            e.settled[w] = e.success[w] = False
-            e.peak_strain[w] = max(e.peak_strain[w], strain)
-            continue
-        first_touch = touching and not e.touched_down[w]
-        if first_touch:
-            e.impact_speed[w] = np.sqrt(
-                e.centroid_velocity[w, 0] ** 2 + e.centroid_velocity[w, 1] ** 2
-            )
-            e.touched_down[w] = True
-        resting = touching and np.sqrt(vx * vx + vy * vy) < SETTLE_SPEED
-        e.settled_steps[w] = e.settled_steps[w] + 1 if resting else 0
-        e.settled[w] = e.settled_steps[w] >= SETTLE_STEPS
+    cx, cy, vx, vy, touching, strain, inverted, finite = measure(
+        positions, velocities, w, squishy, pad_x[w]
+    )
+    e.unstable[w] = inverted or not finite
+    if e.unstable[w]:
+        e.reward[w] = OFF_PAD_PENALTY
+        e.settled[w] = e.success[w] = False
         e.peak_strain[w] = max(e.peak_strain[w], strain)
-        e.centroid[w, 0], e.centroid[w, 1] = cx, cy
-        e.centroid_velocity[w, 0], e.centroid_velocity[w, 1] = vx, vy
+        return
+    first_touch = touching and not e.touched_down[w]
+    if first_touch:
+        e.impact_speed[w] = np.sqrt(e.centroid_velocity[w, 0] ** 2 + e.centroid_velocity[w, 1] ** 2)
+        e.touched_down[w] = True
+    resting = touching and np.sqrt(vx * vx + vy * vy) < SETTLE_SPEED
+    e.settled_steps[w] = e.settled_steps[w] + 1 if resting else 0
+    e.settled[w] = e.settled_steps[w] >= SETTLE_STEPS
+    e.peak_strain[w] = max(e.peak_strain[w], strain)
+    e.centroid[w, 0], e.centroid[w, 1] = cx, cy
+    e.centroid_velocity[w, 0], e.centroid_velocity[w, 1] = vx, vy
 
-        phi = potential(cx, cy, pad_x[w], squishy)
-        reward = SHAPING_SCALE * (phi - e.potential[w])
-        e.potential[w] = phi
-        effort = 0.0
-        for a in range(actions.shape[1]):
-            effort += actions[w, a] ** 2
-        reward -= CONTROL_COST * effort / actions.shape[1]
-        if first_touch:
-            reward -= IMPACT_PENALTY * min(e.impact_speed[w], MAX_TOUCHDOWN_SPEED)
-        e.landing_error[w] = abs(cx - pad_x[w])
-        on_pad = e.landing_error[w] <= PAD_WIDTH / 2
-        e.success[w] = e.settled[w] and on_pad and e.impact_speed[w] <= SAFE_IMPACT_SPEED
-        if e.settled[w]:
-            if on_pad:
-                reward += LANDING_BONUS * min(
-                    max(1.0 - e.impact_speed[w] / MAX_IMPACT_SPEED, 0.0), 1.0
-                )
-            else:
-                reward += OFF_PAD_PENALTY
-        e.reward[w] = reward
+    phi = potential(cx, cy, pad_x[w], squishy)
+    reward = SHAPING_SCALE * (phi - e.potential[w])
+    e.potential[w] = phi
+    effort = 0.0
+    for a in range(actions.shape[1]):
+        effort += actions[w, a] ** 2
+    reward -= CONTROL_COST * effort / actions.shape[1]
+    if first_touch:
+        reward -= IMPACT_PENALTY * min(e.impact_speed[w], MAX_TOUCHDOWN_SPEED)
+    e.landing_error[w] = abs(cx - pad_x[w])
+    on_pad = e.landing_error[w] <= PAD_WIDTH / 2
+    e.success[w] = e.settled[w] and on_pad and e.impact_speed[w] <= SAFE_IMPACT_SPEED
+    if e.settled[w]:
+        if on_pad:
+            reward += LANDING_BONUS * min(max(1.0 - e.impact_speed[w] / MAX_IMPACT_SPEED, 0.0), 1.0)
+        else:
+            reward += OFF_PAD_PENALTY
+    e.reward[w] = reward
 
 
 @njit(cache=True)
-def write_control(actions, max_force: float, wind, squishy_fields, control, clipped) -> None:
-    """The squishy's control forces, N, into `control` (N, P, 2) from `actions` clipped
+def write_control(w, actions, max_force: float, wind, squishy, control, clipped) -> None:
+    """World `w`'s control forces, N, into `control` (N, P, 2) from `actions` clipped
     to [-1, 1] (written to `clipped`): (N, 2), one force shared by its points, or
     (N, 2 n), one per point; each point gets its share of max_force (N) per axis, plus
     its share of the wind (N, (N,))."""
-    squishy = Squishy(*squishy_fields)
-    for w in range(actions.shape[0]):
-        for a in range(actions.shape[1]):
-            clipped[w, a] = _bounded(actions[w, a])
+    for a in range(actions.shape[1]):
+        clipped[w, a] = _bounded(actions[w, a])
     n = squishy.stop - squishy.start
     per_point = max_force / n
     shared = actions.shape[1] == 2
-    for w in range(actions.shape[0]):
-        for k in range(n):
-            a = 0 if shared else 2 * k
-            control[w, squishy.start + k, 0] = clipped[w, a] * per_point + wind[w] / n
-            control[w, squishy.start + k, 1] = clipped[w, a + 1] * per_point
+    for k in range(n):
+        a = 0 if shared else 2 * k
+        control[w, squishy.start + k, 0] = clipped[w, a] * per_point + wind[w] / n
+        control[w, squishy.start + k, 1] = clipped[w, a + 1] * per_point
 
 
 @njit(cache=True)
 def write_observations(positions, velocities, squishy_fields, pad_x, arena, full, out) -> None:
-    """The observation of every world into `out` (N, obs_dim) float32: positions scaled
-    to [-1, 1] over the arena, then (if `full`) velocities / VELOCITY_SCALE and the pad's
-    x and width; clipped to [-1, 1], non-finite values as 0 (or +-1 for infinities)."""
+    """The observation of every world into `out` (N, obs_dim) float32 (`observe_world`)."""
     squishy = Squishy(*squishy_fields)
     for w in range(positions.shape[0]):
-        k = 0
+        observe_world(w, positions, velocities, squishy, pad_x, arena, full, out)
+
+
+@njit(cache=True)
+def observe_world(w, positions, velocities, squishy, pad_x, arena, full, out) -> None:
+    """World `w`'s observation into `out[w]` (obs_dim,) float32: positions scaled to
+    [-1, 1] over the arena, then (if `full`) velocities / VELOCITY_SCALE and the pad's
+    x and width; clipped to [-1, 1], non-finite values as 0 (or +-1 for infinities)."""
+    k = 0
+    for p in range(squishy.start, squishy.stop):
+        for d in range(2):
+            out[w, k] = _bounded(positions[w, p, d] / arena[d] * 2.0 - 1.0)
+            k += 1
+    if full:
         for p in range(squishy.start, squishy.stop):
             for d in range(2):
-                out[w, k] = _bounded(positions[w, p, d] / arena[d] * 2.0 - 1.0)
+                out[w, k] = _bounded(velocities[w, p, d] / VELOCITY_SCALE)
                 k += 1
-        if full:
-            for p in range(squishy.start, squishy.stop):
-                for d in range(2):
-                    out[w, k] = _bounded(velocities[w, p, d] / VELOCITY_SCALE)
-                    k += 1
-            out[w, k] = _bounded(pad_x[w] / arena[0] * 2.0 - 1.0)
-            out[w, k + 1] = PAD_WIDTH / arena[0]
+        out[w, k] = _bounded(pad_x[w] / arena[0] * 2.0 - 1.0)
+        out[w, k + 1] = PAD_WIDTH / arena[0]
 
 
 @njit(cache=True)

@@ -118,7 +118,8 @@ class SquishyDropVectorEnv(VectorEnv):
         # All worlds step in one call; a world due for a NEXT_STEP reset is reset
         # afterwards, which discards its step, as if it had not run.
         restarting = self._needs_reset.copy()
-        reward, terminated, infos = self.task.step(actions)
+        observations, reward, terminated = self.task.step(actions)
+        infos = self.task.infos()  # before any reset below starts a new episode
         self._elapsed += 1
         # As Gymnasium's TimeLimit: the last allowed step is truncated, terminated or not.
         truncated = self._elapsed >= self.max_episode_steps
@@ -129,13 +130,13 @@ class SquishyDropVectorEnv(VectorEnv):
             reward[restarting] = 0.0
             terminated[restarting] = False
             truncated[restarting] = False
+            observations = self.task.observe()
         done = terminated | truncated
         if self.autoreset_mode == AutoresetMode.NEXT_STEP:
             self._needs_reset = done
-            return self.task.observe(), reward, terminated, truncated, infos
+            return observations, reward, terminated, truncated, infos
         if done.any():
             final_obs = np.full(self.num_envs, None, dtype=object)
-            observations = self.task.observe()
             for i in np.flatnonzero(done):
                 final_obs[i] = observations[i]
             infos = {

@@ -225,14 +225,6 @@ def step_inputs(program_fields, model_buffers, work_buffers):
     return programs, unpacked_model(model_buffers), unpacked_workspace(work_buffers)
 
 
-@njit(cache=True)
-def advance_serial(program_fields, substeps, h, x, v, control, model_buffers, work_buffers) -> None:
-    """Advance every world, one after another (the inputs as in `step_inputs`)."""
-    programs, m, work = step_inputs(program_fields, model_buffers, work_buffers)
-    for w in range(x.shape[0]):
-        advance_world(w, programs, substeps, h, x, v, control, m, work)
-
-
 @njit(cache=True, parallel=True)
 def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> None:
     # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
@@ -241,12 +233,25 @@ def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> 
 
 
 @njit(cache=True)
-def advance_parallel(
-    program_fields, substeps, h, x, v, control, model_buffers, work_buffers
-) -> None:
-    """`advance_serial` with the worlds split over numba's threads."""
+def advance(x, v, control, inputs) -> None:
+    """Advance every world of a batch by one step, compiled: positions `x` (m) and
+    velocities `v` (m/s), (worlds, P, 2), in place, under `control` (N, same shape).
+
+    `inputs` is a world's `compiled_inputs`: (parallel, the fields of `Programs`,
+    substeps, substep h in s, the buffers of the packed `Model` and `Workspace`), see
+    `step_inputs`; with `parallel` the worlds are split over numba's threads.
+    `World.step` checks its arguments and calls this. Compiled code of another module
+    that steps worlds itself calls `advance_world` in its own loop instead (the task
+    does): numba's on-disk cache crashes a cached function that calls a parallel one
+    from another module (numba issue 8578).
+    """
+    parallel, program_fields, substeps, h, model_buffers, work_buffers = inputs
     programs, m, work = step_inputs(program_fields, model_buffers, work_buffers)
-    _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
+    if parallel:
+        _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
+    else:
+        for w in range(x.shape[0]):
+            advance_world(w, programs, substeps, h, x, v, control, m, work)
 
 
 class World:
@@ -314,9 +319,16 @@ class World:
                 penetration=np.zeros(num_worlds),
             )
         )
-        self._advance = advance_parallel if num_worlds >= PARALLEL_MIN_WORLDS else advance_serial
-        self._program_fields = tuple(self.programs)
-        self._model_buffers, self._work_buffers = tuple(packed_model), tuple(packed_work)
+        self.compiled_inputs = (
+            num_worlds >= PARALLEL_MIN_WORLDS,
+            tuple(self.programs),
+            self.substeps,
+            self.substep,
+            tuple(packed_model),
+            tuple(packed_work),
+        )
+        """What `advance` takes besides the state and control, for compiled callers
+        (plain tuples: numba checks a named tuple's type on a slow path)."""
 
     @property
     def contacts(self) -> ContactBuffers:
@@ -412,13 +424,4 @@ class World:
             control = np.ascontiguousarray(control, dtype=np.float64)
             if not all_finite(control):
                 raise ValueError("control contains non-finite values")
-        self._advance(
-            self._program_fields,
-            self.substeps,
-            self.substep,
-            state.positions,
-            state.velocities,
-            control,
-            self._model_buffers,
-            self._work_buffers,
-        )
+        advance(state.positions, state.velocities, control, self.compiled_inputs)

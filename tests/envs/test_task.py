@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from squishy_env.task import PAD_WIDTH
+from squishy_env.task import PAD_WIDTH, DropTask, TaskConfig
 from tests.envs.conftest import (
     CONFIGS,
     INFO_KEYS,
@@ -330,3 +330,16 @@ def test_wind_is_a_steady_horizontal_force(make_env):
     velocity = task.state.velocities[0, task.points].mean(axis=0)
     assert velocity[0] == pytest.approx(wind / task.squishy_mass * 0.1, rel=1e-6)
     assert velocity[1] == pytest.approx(-9.81 * 0.1, rel=1e-6)
+
+
+@pytest.mark.parametrize(
+    "actions", [np.zeros((2, 2)), np.zeros((1, 3)), np.zeros((1, 2), dtype=np.float32)]
+)
+def test_the_task_refuses_actions_of_another_shape_or_dtype_before_stepping(actions):
+    # Its compiled step indexes the actions without bounds checks.
+    task = DropTask(1, TaskConfig())
+    task.reset(np.ones(1, dtype=bool), [np.random.default_rng(0)], None)
+    before = task.state.positions.copy()
+    with pytest.raises(ValueError, match=r"actions must be a float64 array of shape \(1, 2\)"):
+        task.step(actions)
+    assert np.array_equal(task.state.positions, before)

@@ -81,7 +81,8 @@ def test_the_step_sees_every_workspace_field_unchanged():
     world = H.build(_busy_scene(), num_worlds=3)
     for number, view in enumerate(world.work):
         view[...] = number  # so that two fields of one shape cannot be confused
-    rebuilt = unpacked_workspace(world._work_buffers)
+    *_, work_buffers = world.compiled_inputs
+    rebuilt = unpacked_workspace(work_buffers)
     for name, view, compiled in zip(world.work._fields, world.work, rebuilt, strict=True):
         assert compiled.shape == view.shape and compiled.dtype == view.dtype, name
         np.testing.assert_array_equal(compiled, view, err_msg=name)

@@ -17,8 +17,6 @@ from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.world import (
     PARALLEL_MIN_WORLDS,
-    advance_parallel,
-    advance_serial,
     unpacked_model,
 )
 from tests.physics import helpers as H
@@ -142,7 +140,8 @@ def test_each_world_of_a_batch_evolves_bitwise_like_it_does_alone(with_control):
     assert num_worlds >= PARALLEL_MIN_WORLDS
     spec = _busy_scene(control=with_control)
     batch = Scene(spec).build(num_worlds)
-    assert batch._advance is advance_parallel
+    parallel, *_ = batch.compiled_inputs
+    assert parallel
     state = _perturbed_state(batch, num_worlds, seed=21)
     initial = state.copy()
     controls = _controls(state.positions.shape, steps, seed=22) if with_control else None
@@ -151,7 +150,8 @@ def test_each_world_of_a_batch_evolves_bitwise_like_it_does_alone(with_control):
     assert len({hashlib.sha256(state.positions[w].tobytes()).hexdigest() for w in range(5)}) == 5
     for w in range(num_worlds):
         alone = Scene(spec).build(1)
-        assert alone._advance is advance_serial
+        parallel, *_ = alone.compiled_inputs
+        assert not parallel
         single = alone.initial_state()
         single.positions[0], single.velocities[0] = initial.positions[w], initial.velocities[w]
         for k in range(steps):
@@ -313,7 +313,8 @@ def test_the_step_sees_every_model_field_unchanged():
     spec["drag"] = 0.25
     model, _ = Scene(spec).model()
     world = H.build(spec)
-    views = unpacked_model(world._model_buffers)
+    *_, model_buffers, _ = world.compiled_inputs
+    views = unpacked_model(model_buffers)
     assert type(views) is type(model)
     for name in model._fields:
         original, view = getattr(model, name), getattr(views, name)
