@@ -8,7 +8,6 @@ import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
 
-from squishy_env.physics.world import all_finite
 from squishy_env.render import FrameView, SceneView
 from squishy_env.task import DropTask, TaskConfig
 
@@ -28,12 +27,11 @@ def make_config(kwargs: dict[str, Any]) -> TaskConfig:
 
 
 def check_action(action: Any, space: spaces.Box) -> np.ndarray:
-    """`action` as a float64 array of the space's shape; `ValueError` if it is not one."""
+    """`action` as a float64 array of the space's shape; `ValueError` if it is not one.
+    (Whether it is finite the task's compiled step checks, before it steps anything.)"""
     array = np.asarray(action, dtype=np.float64)
     if array.shape != space.shape:
         raise ValueError(f"action must have shape {space.shape}, got {array.shape}")
-    if not all_finite(array):
-        raise ValueError(f"action must be finite, got {array}")
     return array
 
 

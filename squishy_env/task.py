@@ -17,8 +17,9 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from squishy_env.physics.packing import array2, array3, pack, scalar, vector
 from squishy_env.physics.scene import Scene, load_scene
-from squishy_env.physics.world import advance_world, step_inputs
+from squishy_env.physics.world import advance_world, step_inputs, uncounted
 
 ACTION_MODES = ("centroid", "points")
 OBS_MODES = ("full", "positions")
@@ -166,7 +167,7 @@ class DropTask:
             0 if config.obs_mode == "positions" else 2 * self.num_points + 2
         )
         outline_start, outline_stop = model.body_outline_ranges[0]
-        self.squishy = Squishy(
+        squishy = Squishy(
             start=int(start),
             stop=int(stop),
             outline=model.outline_points[outline_start:outline_stop].copy(),
@@ -175,10 +176,7 @@ class DropTask:
             rest_height=PAD_HEIGHT + self.body_size / 2,
             arena_diagonal=float(np.linalg.norm(self.arena)),
         )
-        self.control = np.zeros((num_worlds, model.num_points, 2))
-        self.pad_x = np.zeros(num_worlds)
-        self.wind = np.zeros(num_worlds)
-        self.episodes = Episodes(
+        episodes = Episodes(
             reward=np.zeros(num_worlds),
             settled=np.zeros(num_worlds, dtype=np.bool_),
             unstable=np.zeros(num_worlds, dtype=np.bool_),
@@ -192,11 +190,22 @@ class DropTask:
             landing_error=np.zeros(num_worlds),
             success=np.zeros(num_worlds, dtype=np.bool_),
         )
-        self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
-        self._actions = np.zeros((num_worlds, self.action_dim))
+        drive = Drive(
+            control=np.zeros((num_worlds, model.num_points, 2)),
+            actions=np.zeros((num_worlds, self.action_dim)),
+            pad_x=np.zeros(num_worlds),
+            wind=np.zeros(num_worlds),
+            arena=self.arena,
+            max_force=self.max_force,
+        )
+        # The compiled kernels take these as packed buffers (see `step_worlds`); the
+        # fields here are views of them.
+        (self.squishy, self.episodes, drive), packed = pack(squishy, episodes, drive)
+        self._task_buffers = tuple(packed)
+        self.control, self.pad_x, self.wind = drive.control, drive.pad_x, drive.wind
+        self._actions = drive.actions
         """The last step's actions, clipped to [-1, 1]."""
-        # What the compiled kernels take: named tuples as plain tuples (see `step_worlds`).
-        self._squishy_fields, self._episode_fields = tuple(self.squishy), tuple(self.episodes)
+        self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
         self._full_observation = config.obs_mode == "full"
 
     # --- reset ---------------------------------------------------------------------
@@ -230,8 +239,7 @@ class DropTask:
                 self.world.place_static(w, index, position)
             self.pad_x[w] = pad_x
             self.wind[w] = wind
-        start_episodes(self.state.positions, self.state.velocities, mask,
-                       self._squishy_fields, self.pad_x, self._episode_fields)  # fmt: skip
+        start_episodes(self.state.positions, self.state.velocities, mask, self._task_buffers)
 
     def _peg_position(self, rng: np.random.Generator) -> tuple[float, float]:
         return (
@@ -242,8 +250,9 @@ class DropTask:
     # --- step ----------------------------------------------------------------------
 
     def step(self, actions: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Apply `actions` (N, action_dim), finite, clipped to [-1, 1], and advance one
-        step, in one compiled call (`step_worlds`).
+        """Apply `actions` (N, action_dim), clipped to [-1, 1], and advance one step, in
+        one compiled call (`step_worlds`); `ValueError`, with nothing stepped, for actions
+        of another shape or dtype or not finite.
 
         Returns the observations (N, obs_dim) float32, reward (N,) float64 and
         terminated (N,) bool; the step's figures are in `infos()` / `info(world)`.
@@ -253,10 +262,10 @@ class DropTask:
                 f"actions must be a float64 array of shape {self._actions.shape}, got "
                 f"{actions.dtype} {actions.shape}"
             )
-        step_worlds(actions, self.max_force, self.wind, self._squishy_fields, self.control,
-                    self._actions, self.state.positions, self.state.velocities,
-                    self.world.compiled_inputs, self.pad_x, self._episode_fields, self.arena,
-                    self._full_observation, self._observations)  # fmt: skip
+        if not step_worlds(actions, self.state.positions, self.state.velocities,
+                           self._task_buffers, self.world.compiled_inputs,
+                           self._full_observation, self._observations):  # fmt: skip
+            raise ValueError(f"actions must be finite, got {actions}")
         e = self.episodes
         return self._observations.copy(), e.reward.copy(), e.settled | e.unstable
 
@@ -284,9 +293,8 @@ class DropTask:
 
     def observe(self) -> np.ndarray:
         """Float32 (N, obs_dim), every entry in [-1, 1] (non-finite entries become 0)."""
-        write_observations(self.state.positions, self.state.velocities, self._squishy_fields,
-                           self.pad_x, self.arena, self._full_observation,
-                           self._observations)  # fmt: skip
+        write_observations(self.state.positions, self.state.velocities, self._task_buffers,
+                           self._full_observation, self._observations)  # fmt: skip
         return self._observations.copy()
 
     def action_forces(self) -> np.ndarray:
@@ -346,6 +354,70 @@ class Episodes(NamedTuple):
     """Settled this step on the pad after a touchdown of at most SAFE_IMPACT_SPEED."""
 
 
+class Drive(NamedTuple):
+    """What the task applies to its worlds, for the compiled kernels."""
+
+    control: np.ndarray
+    """N, (N, P, 2): the force on every point of every world this step."""
+    actions: np.ndarray
+    """(N, action_dim): the last actions, clipped to [-1, 1]."""
+    pad_x: np.ndarray
+    """m, (N,): the pad's centre in each world."""
+    wind: np.ndarray
+    """N, (N,): the steady horizontal wind force of each world's episode."""
+    arena: np.ndarray
+    """m, (2,): width and height of the arena."""
+    max_force: float
+    """N: total force of a full action."""
+
+
+SQUISHY_ROW = 0
+"""The task packs its Squishy, Episodes and Drive in that order (`packing.pack`): the
+table row of each one's first field."""
+EPISODES_ROW = SQUISHY_ROW + len(Squishy._fields)
+DRIVE_ROW = EPISODES_ROW + len(Episodes._fields)
+
+
+@njit(cache=True, inline="always")
+def unpacked_task(buffers):
+    """(Squishy, Episodes, Drive) from the task's packed buffers (a plain tuple), every
+    array an uncounted view of them (tests check that each field comes back unchanged)."""
+    floats, ints, flags = uncounted(buffers[0]), uncounted(buffers[1]), uncounted(buffers[2])
+    table, s, e, d = buffers[3], SQUISHY_ROW, EPISODES_ROW, DRIVE_ROW
+    squishy = Squishy(
+        scalar(ints, table, s),  # start
+        scalar(ints, table, s + 1),  # stop
+        vector(ints, table, s + 2),  # outline
+        array2(ints, table, s + 3),  # spring_points
+        vector(floats, table, s + 4),  # spring_rest_lengths
+        scalar(floats, table, s + 5),  # rest_height
+        scalar(floats, table, s + 6),  # arena_diagonal
+    )
+    episodes = Episodes(
+        vector(floats, table, e),  # reward
+        vector(flags, table, e + 1),  # settled
+        vector(flags, table, e + 2),  # unstable
+        vector(flags, table, e + 3),  # touched_down
+        vector(floats, table, e + 4),  # impact_speed
+        vector(ints, table, e + 5),  # settled_steps
+        vector(floats, table, e + 6),  # peak_strain
+        vector(floats, table, e + 7),  # potential
+        array2(floats, table, e + 8),  # centroid_velocity
+        array2(floats, table, e + 9),  # centroid
+        vector(floats, table, e + 10),  # landing_error
+        vector(flags, table, e + 11),  # success
+    )
+    drive = Drive(
+        array3(floats, table, d),  # control
+        array2(floats, table, d + 1),  # actions
+        vector(floats, table, d + 2),  # pad_x
+        vector(floats, table, d + 3),  # wind
+        vector(floats, table, d + 4),  # arena
+        scalar(floats, table, d + 5),  # max_force
+    )
+    return squishy, episodes, drive
+
+
 @njit(cache=True)
 def measure(positions, velocities, w, squishy: Squishy, pad_x):
     """(centroid x, y, velocity x, y, touching, strain, inverted, finite) of world w."""
@@ -391,9 +463,10 @@ def potential(cx: float, cy: float, pad_x: float, squishy: Squishy) -> float:
 
 
 @njit(cache=True)
-def start_episodes(positions, velocities, mask, squishy_fields, pad_x, episode_fields) -> None:
+def start_episodes(positions, velocities, mask, task_buffers) -> None:
     """Fresh episode state for the worlds where `mask` is True."""
-    squishy, e = Squishy(*squishy_fields), Episodes(*episode_fields)
+    squishy, e, drive = unpacked_task(task_buffers)
+    pad_x = drive.pad_x
     for w in range(positions.shape[0]):
         if not mask[w]:
             continue
@@ -409,57 +482,54 @@ def start_episodes(positions, velocities, mask, squishy_fields, pad_x, episode_f
 
 
 @njit(cache=True)
-def step_worlds(actions, max_force, wind, squishy_fields, control, clipped, positions,
-                velocities, world_inputs, pad_x, episode_fields, arena, full,
-                observations) -> None:  # fmt: skip
+def step_worlds(actions, positions, velocities, task_buffers, world_inputs, full,
+                observations) -> bool:  # fmt: skip
     """One task step of every world, in one compiled call (`step_world` says what a
-    step is). One call, since a call from Python costs about 75 ns per array it is
-    passed: as separate calls the stages passed the state and the squishy's arrays
-    again each time.
+    step is); False, with nothing changed, if some action is not finite.
+
+    One call, with packed buffers (`packing`), since a call from Python costs about
+    75 ns per array it is passed: as four calls taking their named tuples' arrays one
+    by one, the stages unboxed about 70 arrays per step.
 
     `world_inputs` is the world's `compiled_inputs`; with its `parallel` flag the
     worlds are split over numba's threads. (The parallel loop is here, not in the
     physics: numba's cache crashes a cached caller of a parallel function from
-    another module, numba issue 8578.) The task kernels take a `Squishy` and an
-    `Episodes` as plain tuples of their fields: numba types a named tuple on a slow
-    path, about a microsecond per call.
+    another module, numba issue 8578.)
     """
-    squishy, e = Squishy(*squishy_fields), Episodes(*episode_fields)
-    parallel, program_fields, substeps, h, model_buffers, work_buffers = world_inputs
-    programs, m, work = step_inputs(program_fields, model_buffers, work_buffers)
+    if not np.isfinite(actions).all():
+        return False
+    squishy, e, drive = unpacked_task(task_buffers)
+    parallel, substeps, h, buffers = world_inputs
+    programs, m, work = step_inputs(buffers)
     if parallel:
-        _step_each_in_parallel(actions, max_force, wind, squishy, control, clipped, positions,
-                               velocities, programs, substeps, h, m, work, pad_x, e, arena,
-                               full, observations)  # fmt: skip
+        _step_each_in_parallel(actions, positions, velocities, squishy, e, drive, programs,
+                               substeps, h, m, work, full, observations)  # fmt: skip
     else:
         for w in range(positions.shape[0]):
-            step_world(w, actions, max_force, wind, squishy, control, clipped, positions,
-                       velocities, programs, substeps, h, m, work, pad_x, e, arena, full,
-                       observations)  # fmt: skip
+            step_world(w, actions, positions, velocities, squishy, e, drive, programs, substeps,
+                       h, m, work, full, observations)  # fmt: skip
+    return True
 
 
 @njit(cache=True, parallel=True)
-def _step_each_in_parallel(actions, max_force, wind, squishy, control, clipped, positions,
-                           velocities, programs, substeps, h, m, work, pad_x, e, arena, full,
-                           observations) -> None:  # fmt: skip
+def _step_each_in_parallel(actions, positions, velocities, squishy, e, drive, programs,
+                           substeps, h, m, work, full, observations) -> None:  # fmt: skip
     # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
-    # (The physics' arguments come one by one: a parallel loop takes no nested tuple.)
+    # (Tuples come one by one: a parallel loop takes no nested tuple.)
     for w in prange(positions.shape[0]):
-        step_world(w, actions, max_force, wind, squishy, control, clipped, positions,
-                   velocities, programs, substeps, h, m, work, pad_x, e, arena, full,
-                   observations)  # fmt: skip
+        step_world(w, actions, positions, velocities, squishy, e, drive, programs, substeps,
+                   h, m, work, full, observations)  # fmt: skip
 
 
 @njit(cache=True)
-def step_world(w, actions, max_force, wind, squishy, control, clipped, positions, velocities,
-               programs, substeps, h, m, work, pad_x, e, arena, full,
-               observations) -> None:  # fmt: skip
+def step_world(w, actions, positions, velocities, squishy, e, drive, programs, substeps, h, m,
+               work, full, observations) -> None:  # fmt: skip
     """One task step of world `w`, the stages in order: forces from the actions ->
     physics -> judge the step (reward, episode end) -> observe."""
-    write_control(w, actions, max_force, wind, squishy, control, clipped)
-    advance_world(w, programs, substeps, h, positions, velocities, control, m, work)
-    judge_step(w, positions, velocities, clipped, squishy, pad_x, e)
-    observe_world(w, positions, velocities, squishy, pad_x, arena, full, observations)
+    write_control(w, actions, squishy, drive)
+    advance_world(w, programs, substeps, h, positions, velocities, drive.control, m, work)
+    judge_step(w, positions, velocities, drive.actions, squishy, drive.pad_x, e)
+    observe_world(w, positions, velocities, squishy, drive, full, observations)
 
 
 @njit(cache=True)
@@ -511,35 +581,37 @@ def judge_step(w, positions, velocities, actions, squishy, pad_x, e) -> None:
 
 
 @njit(cache=True)
-def write_control(w, actions, max_force: float, wind, squishy, control, clipped) -> None:
-    """World `w`'s control forces, N, into `control` (N, P, 2) from `actions` clipped
-    to [-1, 1] (written to `clipped`): (N, 2), one force shared by its points, or
-    (N, 2 n), one per point; each point gets its share of max_force (N) per axis, plus
-    its share of the wind (N, (N,))."""
+def write_control(w, actions, squishy, drive) -> None:
+    """World `w`'s control forces, N, into `drive.control` (N, P, 2) from `actions`
+    clipped to [-1, 1] (written to `drive.actions`): (N, 2), one force shared by the
+    squishy's points, or (N, 2 n), one per point; each point gets its share of
+    `drive.max_force` (N) per axis, plus its share of the wind."""
+    clipped, control = drive.actions, drive.control
     for a in range(actions.shape[1]):
         clipped[w, a] = _bounded(actions[w, a])
     n = squishy.stop - squishy.start
-    per_point = max_force / n
+    per_point = drive.max_force / n
     shared = actions.shape[1] == 2
     for k in range(n):
         a = 0 if shared else 2 * k
-        control[w, squishy.start + k, 0] = clipped[w, a] * per_point + wind[w] / n
+        control[w, squishy.start + k, 0] = clipped[w, a] * per_point + drive.wind[w] / n
         control[w, squishy.start + k, 1] = clipped[w, a + 1] * per_point
 
 
 @njit(cache=True)
-def write_observations(positions, velocities, squishy_fields, pad_x, arena, full, out) -> None:
+def write_observations(positions, velocities, task_buffers, full, out) -> None:
     """The observation of every world into `out` (N, obs_dim) float32 (`observe_world`)."""
-    squishy = Squishy(*squishy_fields)
+    squishy, _, drive = unpacked_task(task_buffers)
     for w in range(positions.shape[0]):
-        observe_world(w, positions, velocities, squishy, pad_x, arena, full, out)
+        observe_world(w, positions, velocities, squishy, drive, full, out)
 
 
 @njit(cache=True)
-def observe_world(w, positions, velocities, squishy, pad_x, arena, full, out) -> None:
+def observe_world(w, positions, velocities, squishy, drive, full, out) -> None:
     """World `w`'s observation into `out[w]` (obs_dim,) float32: positions scaled to
     [-1, 1] over the arena, then (if `full`) velocities / VELOCITY_SCALE and the pad's
     x and width; clipped to [-1, 1], non-finite values as 0 (or +-1 for infinities)."""
+    pad_x, arena = drive.pad_x, drive.arena
     k = 0
     for p in range(squishy.start, squishy.stop):
         for d in range(2):

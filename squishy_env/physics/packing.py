@@ -1,60 +1,72 @@
-"""Many arrays crossing into numba as three: a float64 buffer, an int64 buffer, a table.
+"""Many arrays crossing into numba as four: float64, int64 and bool buffers, and a table.
 
 numba unboxes every array a compiled function is called with, about 75 ns each
 (measured: the 37 arrays of `Model` and `Workspace` took 3.2 us of a one-world step's
-18 us before the step did any work). `pack` copies the arrays and numbers of a named
-tuple into one float64 and one int64 buffer and returns the same named tuple with its
-fields as views of those buffers, plus a table of where each field lies. Compiled code
-rebuilds the views from the table without copying (`scalar`, `vector`, `array2`,
-`array3`, `array4`, one per number of dimensions, which numba must know when it
-compiles), so a call passes three arrays however many fields the tuple has.
+18 us before the step did any work). `pack` copies the fields of named tuples into one
+buffer per dtype and returns the same named tuples with their fields as views of
+those buffers, plus a table of where each field lies. Compiled code rebuilds the views
+from the table without copying (`scalar`, `vector`, `array2`, `array3`, `array4`, one
+per number of dimensions, which numba must know when it compiles), so a call passes
+four arrays however many fields the tuples have.
 """
 
 from __future__ import annotations
 
-from typing import NamedTuple, TypeVar
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
-
-Fields = TypeVar("Fields", bound=tuple)
 
 MAX_DIMENSIONS = 4
 OFFSET, DIMENSIONS, SHAPE = 0, 1, 2
 """Columns of a table row: offset into its buffer, number of dimensions, then the shape
 (MAX_DIMENSIONS entries, 1 where unused)."""
+DTYPES = (np.float64, np.int64, np.bool_)
+"""What a packed array may hold; a Python float, int or bool is stored as one entry."""
 
 
 class Packed(NamedTuple):
-    """The buffers of a packed named tuple (the argument a compiled call receives)."""
+    """The buffers of packed named tuples (the argument a compiled call receives)."""
 
     floats: np.ndarray
-    """Every float64 field, flattened, one after another; a float field is one entry."""
+    """Every float64 field, flattened, one after another."""
     ints: np.ndarray
-    """Every int64 field, flattened, one after another."""
+    """Every int64 field."""
+    flags: np.ndarray
+    """Every bool field."""
     table: np.ndarray
-    """(fields, 2 + MAX_DIMENSIONS) int64: where field i lies in its buffer, and its shape."""
+    """(fields, 2 + MAX_DIMENSIONS) int64: where field i lies in its buffer, and its
+    shape. Fields are numbered through the tuples in order: the first field of the
+    second tuple comes after the last of the first."""
 
 
-def pack(fields: Fields) -> tuple[Fields, Packed]:
-    """Copy the fields of the named tuple `fields` into two buffers.
+def _as_array(value: object) -> np.ndarray:
+    if isinstance(value, np.ndarray):
+        return value
+    if isinstance(value, bool | np.bool_):
+        return np.asarray(value, dtype=np.bool_)
+    if isinstance(value, int | np.integer):
+        return np.asarray(value, dtype=np.int64)
+    return np.asarray(value, dtype=np.float64)
 
-    Every field is a float (stored as one float64), a float64 array or an int64 array
-    of at most MAX_DIMENSIONS dimensions. Returns the same type of named tuple with each
-    array field a view of the buffers (a float field stays a float), and the buffers.
+
+def pack(*groups: tuple) -> tuple[list, Packed]:
+    """Copy the fields of the named tuples `groups` into one buffer per dtype.
+
+    Every field is a float, an int, a bool, or an array of one of `DTYPES` with at most
+    MAX_DIMENSIONS dimensions. Returns the named tuples again, each array field now a
+    view of the buffers (a number stays a number), and the buffers.
     """
-    arrays = [
-        value if isinstance(value, np.ndarray) else np.asarray(value, dtype=np.float64)
-        for value in fields
-    ]
-    for name, array in zip(fields._fields, arrays, strict=True):
-        if array.dtype not in (np.float64, np.int64) or array.ndim > MAX_DIMENSIONS:
+    fields = [item for group in groups for item in group._asdict().items()]
+    arrays = [_as_array(value) for _, value in fields]
+    for (name, _), array in zip(fields, arrays, strict=True):
+        if array.dtype.type not in DTYPES or array.ndim > MAX_DIMENSIONS:
             raise TypeError(
                 f"cannot pack field {name!r}: {array.dtype} array of {array.ndim} "
-                f"dimensions (float64 or int64, at most {MAX_DIMENSIONS} dimensions)"
+                f"dimensions (float64, int64 or bool, at most {MAX_DIMENSIONS} dimensions)"
             )
     table = np.ones((len(arrays), 2 + MAX_DIMENSIONS), dtype=np.int64)
-    used = {np.float64: 0, np.int64: 0}
+    used = dict.fromkeys(DTYPES, 0)
     for i, array in enumerate(arrays):
         table[i, OFFSET] = used[array.dtype.type]
         table[i, DIMENSIONS] = array.ndim
@@ -62,16 +74,20 @@ def pack(fields: Fields) -> tuple[Fields, Packed]:
         used[array.dtype.type] += array.size
     buffers = {dtype: np.zeros(max(size, 1), dtype=dtype) for dtype, size in used.items()}
     views = []
-    for value, array, row in zip(fields, arrays, table, strict=True):
+    for (_, value), array, row in zip(fields, arrays, table, strict=True):
         buffer = buffers[array.dtype.type]
         view = buffer[row[OFFSET] : row[OFFSET] + array.size].reshape(array.shape)
         view[...] = array
         views.append(view if isinstance(value, np.ndarray) else value)
-    return type(fields)(*views), Packed(buffers[np.float64], buffers[np.int64], table)
+    packed_groups, start = [], 0
+    for group in groups:
+        packed_groups.append(type(group)(*views[start : start + len(group)]))
+        start += len(group)
+    return packed_groups, Packed(*(buffers[dtype] for dtype in DTYPES), table)
 
 
 @njit(cache=True, inline="always")
-def scalar(buffer: np.ndarray, table: np.ndarray, field: int) -> float:
+def scalar(buffer: np.ndarray, table: np.ndarray, field: int):
     """Field number `field` of a packed tuple, a number."""
     return buffer[table[field, OFFSET]]
 

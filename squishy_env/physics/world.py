@@ -79,35 +79,34 @@ def uncounted(a: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def unpacked_model(buffers) -> Model:
-    """`Model` from the buffers of `packing.pack(model)` (a plain tuple), every array
-    an uncounted view of them (tests check that each field comes back unchanged)."""
-    floats, ints, table = uncounted(buffers[0]), uncounted(buffers[1]), buffers[2]
+def unpacked_model(floats, ints, table) -> Model:
+    """`Model` from a world's packed buffers (`World.compiled_inputs`), its arrays
+    views of them (tests check that each field comes back unchanged)."""
     return Model(
-        vector(floats, table, 0),  # point_inverse_masses
-        vector(floats, table, 1),  # point_masses
-        array2(ints, table, 2),  # spring_points
-        vector(floats, table, 3),  # spring_rest_lengths
-        vector(floats, table, 4),  # spring_stiffness
-        vector(floats, table, 5),  # spring_damping
-        array2(ints, table, 6),  # body_point_ranges
-        array2(ints, table, 7),  # body_outline_ranges
-        vector(ints, table, 8),  # outline_points
-        vector(floats, table, 9),  # body_restitution
-        vector(floats, table, 10),  # body_friction
-        vector(floats, table, 11),  # body_gas_constants
-        vector(floats, table, 12),  # body_min_areas
-        array2(floats, table, 13),  # static_vertices
-        array2(ints, table, 14),  # static_ranges
-        array2(floats, table, 15),  # static_boxes
-        vector(floats, table, 16),  # static_restitution
-        vector(floats, table, 17),  # static_friction
-        vector(floats, table, 18),  # gravity
-        scalar(floats, table, 19),  # drag
-        scalar(floats, table, 20),  # restitution_threshold
-        vector(floats, table, 21),  # body_shape_stiffness
-        vector(floats, table, 22),  # body_area_floors
-        array2(floats, table, 23),  # point_rest_offsets
+        vector(floats, table, MODEL_ROW + 0),  # point_inverse_masses
+        vector(floats, table, MODEL_ROW + 1),  # point_masses
+        array2(ints, table, MODEL_ROW + 2),  # spring_points
+        vector(floats, table, MODEL_ROW + 3),  # spring_rest_lengths
+        vector(floats, table, MODEL_ROW + 4),  # spring_stiffness
+        vector(floats, table, MODEL_ROW + 5),  # spring_damping
+        array2(ints, table, MODEL_ROW + 6),  # body_point_ranges
+        array2(ints, table, MODEL_ROW + 7),  # body_outline_ranges
+        vector(ints, table, MODEL_ROW + 8),  # outline_points
+        vector(floats, table, MODEL_ROW + 9),  # body_restitution
+        vector(floats, table, MODEL_ROW + 10),  # body_friction
+        vector(floats, table, MODEL_ROW + 11),  # body_gas_constants
+        vector(floats, table, MODEL_ROW + 12),  # body_min_areas
+        array2(floats, table, MODEL_ROW + 13),  # static_vertices
+        array2(ints, table, MODEL_ROW + 14),  # static_ranges
+        array2(floats, table, MODEL_ROW + 15),  # static_boxes
+        vector(floats, table, MODEL_ROW + 16),  # static_restitution
+        vector(floats, table, MODEL_ROW + 17),  # static_friction
+        vector(floats, table, MODEL_ROW + 18),  # gravity
+        scalar(floats, table, MODEL_ROW + 19),  # drag
+        scalar(floats, table, MODEL_ROW + 20),  # restitution_threshold
+        vector(floats, table, MODEL_ROW + 21),  # body_shape_stiffness
+        vector(floats, table, MODEL_ROW + 22),  # body_area_floors
+        array2(floats, table, MODEL_ROW + 23),  # point_rest_offsets
     )
 
 
@@ -195,34 +194,47 @@ class Workspace(NamedTuple):
 
 
 @njit(cache=True, inline="always")
-def unpacked_workspace(buffers) -> Workspace:
-    """`Workspace` from the buffers of `packing.pack(workspace)`, as `unpacked_model`."""
-    floats, ints, table = uncounted(buffers[0]), uncounted(buffers[1]), buffers[2]
+def unpacked_workspace(floats, ints, table) -> Workspace:
+    """`Workspace` from a world's packed buffers, as `unpacked_model`."""
     return Workspace(
-        array3(floats, table, 0),  # forces
-        array4(floats, table, 1),  # scratch
-        array3(floats, table, 2),  # substep_start_positions
-        array3(floats, table, 3),  # substep_start_velocities
-        array3(floats, table, 4),  # static_vertices
-        array3(floats, table, 5),  # static_boxes
-        array3(floats, table, 6),  # loops
-        array3(floats, table, 7),  # start_loops
-        array3(floats, table, 8),  # body_boxes
-        array3(ints, table, 9),  # contact_ints
-        array3(floats, table, 10),  # contact_floats
-        vector(ints, table, 11),  # contact_counts
-        vector(floats, table, 12),  # penetration
+        array3(floats, table, WORK_ROW + 0),  # forces
+        array4(floats, table, WORK_ROW + 1),  # scratch
+        array3(floats, table, WORK_ROW + 2),  # substep_start_positions
+        array3(floats, table, WORK_ROW + 3),  # substep_start_velocities
+        array3(floats, table, WORK_ROW + 4),  # static_vertices
+        array3(floats, table, WORK_ROW + 5),  # static_boxes
+        array3(floats, table, WORK_ROW + 6),  # loops
+        array3(floats, table, WORK_ROW + 7),  # start_loops
+        array3(floats, table, WORK_ROW + 8),  # body_boxes
+        array3(ints, table, WORK_ROW + 9),  # contact_ints
+        array3(floats, table, WORK_ROW + 10),  # contact_floats
+        vector(ints, table, WORK_ROW + 11),  # contact_counts
+        vector(floats, table, WORK_ROW + 12),  # penetration
     )
 
 
+MODEL_ROW = len(Programs._fields)
+"""A world packs its Programs, Model and Workspace in that order: the table row of
+Model's first field, and of Workspace's."""
+WORK_ROW = MODEL_ROW + len(Model._fields)
+
+
 @njit(cache=True, inline="always")
-def step_inputs(program_fields, model_buffers, work_buffers):
-    """(Programs, Model, Workspace) from what the step takes: the fields of `Programs`
-    and the buffers of the packed `Model` and `Workspace`, as plain tuples (numba checks
-    the type of a named tuple on a slow path, about a microsecond per call for the
-    three fields of `Programs` alone; see `packing` for the buffers)."""
-    programs = Programs(*program_fields)
-    return programs, unpacked_model(model_buffers), unpacked_workspace(work_buffers)
+def unpacked_programs(ints, table) -> Programs:
+    """`Programs` from a world's packed buffers, as `unpacked_model`."""
+    return Programs(vector(ints, table, 0), scalar(ints, table, 1), vector(ints, table, 2))
+
+
+@njit(cache=True, inline="always")
+def step_inputs(buffers):
+    """(Programs, Model, Workspace) from a world's packed buffers (a plain tuple; see
+    `packing`), every array an uncounted view of them."""
+    floats, ints, table = uncounted(buffers[0]), uncounted(buffers[1]), buffers[3]
+    return (
+        unpacked_programs(ints, table),
+        unpacked_model(floats, ints, table),
+        unpacked_workspace(floats, ints, table),
+    )
 
 
 @njit(cache=True, parallel=True)
@@ -237,16 +249,16 @@ def advance(x, v, control, inputs) -> None:
     """Advance every world of a batch by one step, compiled: positions `x` (m) and
     velocities `v` (m/s), (worlds, P, 2), in place, under `control` (N, same shape).
 
-    `inputs` is a world's `compiled_inputs`: (parallel, the fields of `Programs`,
-    substeps, substep h in s, the buffers of the packed `Model` and `Workspace`), see
-    `step_inputs`; with `parallel` the worlds are split over numba's threads.
+    `inputs` is a world's `compiled_inputs`: (parallel, substeps, substep h in s, the
+    buffers of its packed `Programs`, `Model` and `Workspace`), see `step_inputs`; with
+    `parallel` the worlds are split over numba's threads.
     `World.step` checks its arguments and calls this. Compiled code of another module
     that steps worlds itself calls `advance_world` in its own loop instead (the task
     does): numba's on-disk cache crashes a cached function that calls a parallel one
     from another module (numba issue 8578).
     """
-    parallel, program_fields, substeps, h, model_buffers, work_buffers = inputs
-    programs, m, work = step_inputs(program_fields, model_buffers, work_buffers)
+    parallel, substeps, h, buffers = inputs
+    programs, m, work = step_inputs(buffers)
     if parallel:
         _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
     else:
@@ -283,8 +295,6 @@ class World:
             raise ValueError(f"unknown effects {unknown}; valid effects: {valid}")
         if num_worlds < 1:
             raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
-        self.model, packed_model = pack(model)
-        """The scene's arrays, as views of the buffers the step is passed."""
         self.layout = layout
         self.integrator = integrator
         self.dt = float(dt)
@@ -292,7 +302,7 @@ class World:
         self.num_worlds = int(num_worlds)
         force_names = [e for e in FORCE_STAGES if e in effects]
         contact_names = [e for e in CONTACT_STAGES if e in effects]
-        self.programs = Programs(
+        programs = Programs(
             forces=np.array([FORCE_STAGES[e] for e in force_names], dtype=np.int64),
             integrator=integrator_code(integrator),
             contacts=np.array([CONTACT_STAGES[e] for e in contact_names], dtype=np.int64),
@@ -302,30 +312,28 @@ class World:
         shape = (num_worlds, model.num_points, 2)
         self._zero_control = np.zeros(shape)
         contacts = contact_buffers(model, num_worlds)
-        self.work, packed_work = pack(
-            Workspace(
-                forces=np.zeros(shape),
-                scratch=np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
-                substep_start_positions=np.zeros(shape),
-                substep_start_velocities=np.zeros(shape),
-                static_vertices=np.tile(model.static_vertices, (num_worlds, 1, 1)),
-                static_boxes=np.tile(model.static_boxes, (num_worlds, 1, 1)),
-                loops=contacts.loops,
-                start_loops=contacts.start_loops,
-                body_boxes=contacts.body_boxes,
-                contact_ints=contacts.ints,
-                contact_floats=contacts.floats,
-                contact_counts=contacts.counts,
-                penetration=np.zeros(num_worlds),
-            )
+        workspace = Workspace(
+            forces=np.zeros(shape),
+            scratch=np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
+            substep_start_positions=np.zeros(shape),
+            substep_start_velocities=np.zeros(shape),
+            static_vertices=np.tile(model.static_vertices, (num_worlds, 1, 1)),
+            static_boxes=np.tile(model.static_boxes, (num_worlds, 1, 1)),
+            loops=contacts.loops,
+            start_loops=contacts.start_loops,
+            body_boxes=contacts.body_boxes,
+            contact_ints=contacts.ints,
+            contact_floats=contacts.floats,
+            contact_counts=contacts.counts,
+            penetration=np.zeros(num_worlds),
         )
+        # The fields below are views of the buffers the step is passed.
+        (self.programs, self.model, self.work), packed = pack(programs, model, workspace)
         self.compiled_inputs = (
             num_worlds >= PARALLEL_MIN_WORLDS,
-            tuple(self.programs),
             self.substeps,
             self.substep,
-            tuple(packed_model),
-            tuple(packed_work),
+            tuple(packed),
         )
         """What `advance` takes besides the state and control, for compiled callers
         (plain tuples: numba checks a named tuple's type on a slow path)."""

@@ -1,4 +1,5 @@
-"""`packing`: a named tuple's arrays in two buffers, rebuilt in compiled code unchanged."""
+"""`packing`: named tuples' fields in one buffer per dtype, rebuilt in compiled code
+unchanged, and the step's and the task's own rebuilds reading every field from its place."""
 
 from __future__ import annotations
 
@@ -8,81 +9,132 @@ import numpy as np
 import pytest
 from numba import njit
 
+from squishy_env.physics import Scene
 from squishy_env.physics.packing import array2, array3, array4, pack, scalar, vector
-from squishy_env.physics.world import unpacked_workspace
+from squishy_env.physics.world import step_inputs
+from squishy_env.task import DropTask, TaskConfig, unpacked_task
+from tests.physics.test_world import _busy_scene
 
 
-class Mixed(NamedTuple):
+class First(NamedTuple):
     number: float
+    count: int
     floats1: np.ndarray
     ints2: np.ndarray
+
+
+class Second(NamedTuple):
+    flag: bool
     empty: np.ndarray
+    flags1: np.ndarray
     floats3: np.ndarray
     ints4: np.ndarray
 
 
 @njit
-def _unpacked(floats, ints, table):
+def _rebuilt(floats, ints, flags, table):
+    # Rows run on from the first tuple into the second.
     return (
         scalar(floats, table, 0),
-        vector(floats, table, 1),
-        array2(ints, table, 2),
-        array2(floats, table, 3),
-        array3(floats, table, 4),
-        array4(ints, table, 5),
+        scalar(ints, table, 1),
+        vector(floats, table, 2),
+        array2(ints, table, 3),
+        scalar(flags, table, 4),
+        array2(floats, table, 5),
+        vector(flags, table, 6),
+        array3(floats, table, 7),
+        array4(ints, table, 8),
     )
 
 
-def _mixed() -> Mixed:
+def _groups() -> tuple[First, Second]:
     rng = np.random.default_rng(0)
-    return Mixed(
+    return First(
         number=2.5,
+        count=-7,
         floats1=rng.normal(size=5),
         ints2=rng.integers(-9, 9, size=(3, 2)),
+    ), Second(
+        flag=True,
         empty=np.zeros((0, 4)),
+        flags1=rng.random(6) < 0.5,
         floats3=rng.normal(size=(2, 3, 4)),
         ints4=rng.integers(0, 99, size=(2, 1, 3, 2)),
     )
 
 
 def test_the_compiled_views_equal_the_fields_and_share_the_buffers():
-    fields = _mixed()
-    views, packed = pack(fields)
-    rebuilt = _unpacked(*packed)
-    assert rebuilt[0] == views.number == 2.5
+    groups = _groups()
+    views, packed = pack(*groups)
+    originals = [value for group in groups for value in group]
+    names = [name for group in groups for name in group._fields]
+    rebuilt = _rebuilt(*packed)
     for name, original, view, compiled in zip(
-        fields._fields[1:], fields[1:], views[1:], rebuilt[1:], strict=True
+        names, originals, [v for group in views for v in group], rebuilt, strict=True
     ):
-        assert compiled.shape == original.shape and compiled.dtype == original.dtype, name
-        np.testing.assert_array_equal(compiled, original, err_msg=name)
-        np.testing.assert_array_equal(view, original, err_msg=name)
-        assert (
-            view.size == 0
-            or np.shares_memory(view, packed.floats)
-            or np.shares_memory(view, packed.ints)
-        ), name
-    # A write through a Python view is seen by compiled code, and the packed copy is
-    # independent of the caller's arrays.
-    views.floats3[1, 2, 3] = 7.0
-    assert _unpacked(*packed)[4][1, 2, 3] == 7.0
-    assert fields.floats3[1, 2, 3] != 7.0
+        if isinstance(original, np.ndarray):
+            assert compiled.shape == original.shape and compiled.dtype == original.dtype, name
+            np.testing.assert_array_equal(compiled, original, err_msg=name)
+            np.testing.assert_array_equal(view, original, err_msg=name)
+            assert original.size == 0 or any(np.shares_memory(view, b) for b in packed[:3]), name
+        else:
+            assert compiled == original == view, name
+    # A write through a Python view is seen by compiled code; the caller's arrays are
+    # not the packed ones.
+    views[1].floats3[1, 2, 3] = 7.0
+    assert _rebuilt(*packed)[7][1, 2, 3] == 7.0
+    assert groups[1].floats3[1, 2, 3] != 7.0
 
 
-@pytest.mark.parametrize("bad", [np.zeros(3, dtype=np.float32), np.zeros(3, dtype=bool)])
+@pytest.mark.parametrize("bad", [np.zeros(3, dtype=np.float32), np.zeros(3, dtype=complex)])
 def test_an_array_of_another_dtype_is_refused_by_name(bad):
+    first, second = _groups()
     with pytest.raises(TypeError, match="'floats1'"):
-        pack(_mixed()._replace(floats1=bad))
+        pack(first._replace(floats1=bad), second)
 
 
-def test_the_step_sees_every_workspace_field_unchanged():
-    from tests.physics import helpers as H
-    from tests.physics.test_world import _busy_scene
+def _fill_distinctly(group: tuple) -> None:
+    # So that two fields of one shape and dtype cannot be confused.
+    for number, view in enumerate(group, start=1):
+        if isinstance(view, np.ndarray) and view.dtype != np.bool_:
+            view[...] = number
+        elif isinstance(view, np.ndarray):
+            view[...] = np.arange(view.size).reshape(view.shape) % number == 0
 
-    world = H.build(_busy_scene(), num_worlds=3)
-    for number, view in enumerate(world.work):
-        view[...] = number  # so that two fields of one shape cannot be confused
-    *_, work_buffers = world.compiled_inputs
-    rebuilt = unpacked_workspace(work_buffers)
-    for name, view, compiled in zip(world.work._fields, world.work, rebuilt, strict=True):
-        assert compiled.shape == view.shape and compiled.dtype == view.dtype, name
-        np.testing.assert_array_equal(compiled, view, err_msg=name)
+
+def _assert_same_fields(expected: tuple, compiled: tuple) -> None:
+    assert type(compiled) is type(expected)
+    for name, want, got in zip(expected._fields, expected, compiled, strict=True):
+        if isinstance(want, np.ndarray):
+            assert got.shape == want.shape and got.dtype == want.dtype, name
+            np.testing.assert_array_equal(got, want, err_msg=name)
+        else:
+            assert got == want, name
+
+
+def test_the_step_reads_every_field_of_programs_model_and_workspace_from_its_place():
+    spec = _busy_scene()
+    spec["bodies"][0]["shape_stiffness"] = 300.0
+    spec["bodies"][1]["area_floor"] = 0.5
+    spec["drag"] = 0.25
+    model, _ = Scene(spec).model()
+    world = Scene(spec).build(3)
+    _fill_distinctly(world.work)
+    *_, buffers = world.compiled_inputs
+    programs, compiled_model, work = step_inputs(buffers)
+    _assert_same_fields(world.programs, programs)
+    _assert_same_fields(model, compiled_model)
+    _assert_same_fields(world.work, work)
+
+
+def test_the_task_reads_every_field_of_squishy_episodes_and_drive_from_its_place():
+    task = DropTask(3, TaskConfig(wind=1.0))
+    task.reset(np.ones(3, dtype=bool), [np.random.default_rng(k) for k in range(3)], None)
+    _fill_distinctly(task.episodes)
+    squishy, episodes, drive = unpacked_task(task._task_buffers)
+    _assert_same_fields(task.squishy, squishy)
+    _assert_same_fields(task.episodes, episodes)
+    assert np.array_equal(drive.control, task.control) and np.array_equal(drive.wind, task.wind)
+    assert np.array_equal(drive.pad_x, task.pad_x) and drive.max_force == task.max_force
+    assert np.array_equal(drive.arena, task.arena)
+    assert np.array_equal(drive.actions, task._actions)

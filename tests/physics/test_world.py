@@ -17,7 +17,6 @@ from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.world import (
     PARALLEL_MIN_WORLDS,
-    unpacked_model,
 )
 from tests.physics import helpers as H
 
@@ -302,25 +301,3 @@ def test_a_state_that_is_not_c_contiguous_float64_is_rejected():
         world.step(type(state)(strided, state.velocities))
     with pytest.raises(ValueError, match="velocities must be a C-contiguous float64"):
         world.step(type(state)(state.positions, state.velocities.astype(np.float32)))
-
-
-def test_the_step_sees_every_model_field_unchanged():
-    # The step rebuilds Model from packed buffers field by field, by position; a field
-    # read from the wrong place, or left out, would silently take another's values.
-    spec = _busy_scene()
-    spec["bodies"][0]["shape_stiffness"] = 300.0
-    spec["bodies"][1]["area_floor"] = 0.5
-    spec["drag"] = 0.25
-    model, _ = Scene(spec).model()
-    world = H.build(spec)
-    *_, model_buffers, _ = world.compiled_inputs
-    views = unpacked_model(model_buffers)
-    assert type(views) is type(model)
-    for name in model._fields:
-        original, view = getattr(model, name), getattr(views, name)
-        if isinstance(original, np.ndarray):
-            assert view.dtype == original.dtype and view.shape == original.shape, name
-            assert np.shares_memory(view, getattr(world.model, name)), name
-            np.testing.assert_array_equal(view, original, err_msg=name)
-        else:
-            assert view == original, name
