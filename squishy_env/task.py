@@ -207,6 +207,7 @@ class DropTask:
         """The last step's actions, clipped to [-1, 1]."""
         self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
         self._full_observation = config.obs_mode == "full"
+        self._step_worlds = step_worlds_in_parallel if self.world.parallel else step_worlds
 
     # --- reset ---------------------------------------------------------------------
 
@@ -262,9 +263,9 @@ class DropTask:
                 f"actions must be a float64 array of shape {self._actions.shape}, got "
                 f"{actions.dtype} {actions.shape}"
             )
-        if not step_worlds(actions, self.state.positions, self.state.velocities,
-                           self._task_buffers, self.world.compiled_inputs,
-                           self._full_observation, self._observations):  # fmt: skip
+        if not self._step_worlds(actions, self.state.positions, self.state.velocities,
+                                 self._task_buffers, self.world.compiled_inputs,
+                                 self._full_observation, self._observations):  # fmt: skip
             raise ValueError(f"actions must be finite, got {actions}")
         e = self.episodes
         return self._observations.copy(), e.reward.copy(), e.settled | e.unstable
@@ -484,31 +485,44 @@ def start_episodes(positions, velocities, mask, task_buffers) -> None:
 @njit(cache=True)
 def step_worlds(actions, positions, velocities, task_buffers, world_inputs, full,
                 observations) -> bool:  # fmt: skip
-    """One task step of every world, in one compiled call (`step_world` says what a
-    step is); False, with nothing changed, if some action is not finite.
+    """One task step of every world, one after another, in one compiled call
+    (`step_world` says what a step is); False, with nothing changed, if some action is
+    not finite. `world_inputs` is the world's `compiled_inputs`.
 
     One call, with packed buffers (`packing`), since a call from Python costs about
     75 ns per array it is passed: as four calls taking their named tuples' arrays one
     by one, the stages unboxed about 70 arrays per step.
-
-    `world_inputs` is the world's `compiled_inputs`; with its `parallel` flag the
-    worlds are split over numba's threads. (The parallel loop is here, not in the
-    physics: numba's cache crashes a cached caller of a parallel function from
-    another module, numba issue 8578.)
     """
     if not np.isfinite(actions).all():
         return False
-    squishy, e, drive = unpacked_task(task_buffers)
-    parallel, substeps, h, buffers = world_inputs
-    programs, m, work = step_inputs(buffers)
-    if parallel:
-        _step_each_in_parallel(actions, positions, velocities, squishy, e, drive, programs,
-                               substeps, h, m, work, full, observations)  # fmt: skip
-    else:
-        for w in range(positions.shape[0]):
-            step_world(w, actions, positions, velocities, squishy, e, drive, programs, substeps,
-                       h, m, work, full, observations)  # fmt: skip
+    inputs = _step_inputs(task_buffers, world_inputs)
+    for w in range(positions.shape[0]):
+        step_world(w, actions, positions, velocities, *inputs, full, observations)
     return True
+
+
+@njit(cache=True)
+def step_worlds_in_parallel(actions, positions, velocities, task_buffers, world_inputs, full,
+                            observations) -> bool:  # fmt: skip
+    """`step_worlds` with the worlds split over numba's threads. (A separate entry
+    point, so that the single env does not wait for the parallel loop to compile; and
+    the parallel loop is here, not in the physics: numba's cache crashes a cached
+    caller of a parallel function from another module, numba issue 8578.)"""
+    if not np.isfinite(actions).all():
+        return False
+    inputs = _step_inputs(task_buffers, world_inputs)
+    _step_each_in_parallel(actions, positions, velocities, *inputs, full, observations)
+    return True
+
+
+@njit(cache=True, inline="always")
+def _step_inputs(task_buffers, world_inputs):
+    """(Squishy, Episodes, Drive, Programs, substeps, h, Model, Workspace): what
+    `step_world` takes from the packed buffers of the task and of its world."""
+    squishy, e, drive = unpacked_task(task_buffers)
+    substeps, h, buffers = world_inputs
+    programs, m, work = step_inputs(buffers)
+    return squishy, e, drive, programs, substeps, h, m, work
 
 
 @njit(cache=True, parallel=True)

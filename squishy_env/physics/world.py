@@ -246,24 +246,30 @@ def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> 
 
 @njit(cache=True)
 def advance(x, v, control, inputs) -> None:
-    """Advance every world of a batch by one step, compiled: positions `x` (m) and
-    velocities `v` (m/s), (worlds, P, 2), in place, under `control` (N, same shape).
+    """Advance every world of a batch by one step, one after another: positions `x`
+    (m) and velocities `v` (m/s), (worlds, P, 2), in place, under `control` (N, same
+    shape). `inputs` is a world's `compiled_inputs`: (substeps, substep h in s, the
+    buffers of its packed `Programs`, `Model` and `Workspace`), see `step_inputs`.
 
-    `inputs` is a world's `compiled_inputs`: (parallel, substeps, substep h in s, the
-    buffers of its packed `Programs`, `Model` and `Workspace`), see `step_inputs`; with
-    `parallel` the worlds are split over numba's threads.
-    `World.step` checks its arguments and calls this. Compiled code of another module
-    that steps worlds itself calls `advance_world` in its own loop instead (the task
-    does): numba's on-disk cache crashes a cached function that calls a parallel one
-    from another module (numba issue 8578).
+    `World.step` checks its arguments and calls this or `advance_in_parallel` (two
+    entry points, so that a one-world user does not wait for the parallel loop to
+    compile: about 35 s cold). Compiled code of another module that steps worlds
+    itself calls `advance_world` in its own loop instead (the task does): numba's
+    on-disk cache crashes a cached function that calls a parallel one from another
+    module (numba issue 8578).
     """
-    parallel, substeps, h, buffers = inputs
+    substeps, h, buffers = inputs
     programs, m, work = step_inputs(buffers)
-    if parallel:
-        _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
-    else:
-        for w in range(x.shape[0]):
-            advance_world(w, programs, substeps, h, x, v, control, m, work)
+    for w in range(x.shape[0]):
+        advance_world(w, programs, substeps, h, x, v, control, m, work)
+
+
+@njit(cache=True)
+def advance_in_parallel(x, v, control, inputs) -> None:
+    """`advance` with the worlds split over numba's threads."""
+    substeps, h, buffers = inputs
+    programs, m, work = step_inputs(buffers)
+    _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
 
 
 class World:
@@ -329,14 +335,12 @@ class World:
         )
         # The fields below are views of the buffers the step is passed.
         (self.programs, self.model, self.work), packed = pack(programs, model, workspace)
-        self.compiled_inputs = (
-            num_worlds >= PARALLEL_MIN_WORLDS,
-            self.substeps,
-            self.substep,
-            tuple(packed),
-        )
+        self.compiled_inputs = (self.substeps, self.substep, tuple(packed))
         """What `advance` takes besides the state and control, for compiled callers
         (plain tuples: numba checks a named tuple's type on a slow path)."""
+        self.parallel = num_worlds >= PARALLEL_MIN_WORLDS
+        """Whether a step splits the worlds over numba's threads."""
+        self._advance = advance_in_parallel if self.parallel else advance
 
     @property
     def contacts(self) -> ContactBuffers:
@@ -432,4 +436,4 @@ class World:
             control = np.ascontiguousarray(control, dtype=np.float64)
             if not all_finite(control):
                 raise ValueError("control contains non-finite values")
-        advance(state.positions, state.velocities, control, self.compiled_inputs)
+        self._advance(state.positions, state.velocities, control, self.compiled_inputs)

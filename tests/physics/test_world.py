@@ -139,8 +139,7 @@ def test_each_world_of_a_batch_evolves_bitwise_like_it_does_alone(with_control):
     assert num_worlds >= PARALLEL_MIN_WORLDS
     spec = _busy_scene(control=with_control)
     batch = Scene(spec).build(num_worlds)
-    parallel, *_ = batch.compiled_inputs
-    assert parallel
+    assert batch.parallel
     state = _perturbed_state(batch, num_worlds, seed=21)
     initial = state.copy()
     controls = _controls(state.positions.shape, steps, seed=22) if with_control else None
@@ -149,8 +148,7 @@ def test_each_world_of_a_batch_evolves_bitwise_like_it_does_alone(with_control):
     assert len({hashlib.sha256(state.positions[w].tobytes()).hexdigest() for w in range(5)}) == 5
     for w in range(num_worlds):
         alone = Scene(spec).build(1)
-        parallel, *_ = alone.compiled_inputs
-        assert not parallel
+        assert not alone.parallel
         single = alone.initial_state()
         single.positions[0], single.velocities[0] = initial.positions[w], initial.velocities[w]
         for k in range(steps):
