@@ -12,7 +12,9 @@ Prints a Markdown table (paste it into the README) of:
 - the share of wall time PPO spends inside the env (a timing VecEnv wrapper);
 - start-up: import to first step with numba's cache warm, and cold;
 - resident memory over 10^6 world-steps.
-Every rate is the median of `--repeats` timed blocks, all in this one run. Peers are
+Every rate is the median of `--repeats` timed blocks, all in this one run; the single
+envs, and each native / Sync pair, run their blocks in turn, and their ratios are the
+median of the per-round ratios (this machine's speed drifts by up to 1.7x). Peers are
 optional installs: `pip install "gymnasium[box2d]" pymunk`; a missing one prints n/a.
 """
 
@@ -57,7 +59,38 @@ def calibrate(step: Callable[[], None], seconds: float) -> int:
 # --- single envs ----------------------------------------------------------------------
 
 
-def single_env_rate(env_id: str, repeats: int, seconds: float) -> float | None:
+def block_runner(
+    step: Callable[[], None], units_per_step: int, seconds: float
+) -> Callable[[], float]:
+    """A function that runs about `seconds` of `step` and returns the rate, units/s."""
+    n = calibrate(step, seconds)
+
+    def run() -> float:
+        start = time.perf_counter()
+        for _ in range(n):
+            step()
+        return n * units_per_step / (time.perf_counter() - start)
+
+    return run
+
+
+def interleaved_rates(
+    runners: list[Callable[[], float]], repeats: int
+) -> tuple[list[float], list[float]]:
+    """Blocks of each runner in turn, `repeats` rounds, so that this machine's drifting
+    speed affects each alike. Returns each runner's median rate, and the median over
+    the rounds of runner 0's rate over each runner's rate in the same round."""
+    rates: list[list[float]] = [[] for _ in runners]
+    for _ in range(repeats):
+        for k, run in enumerate(runners):
+            rates[k].append(run())
+    ratios = [statistics.median(a / b for a, b in zip(rates[0], r, strict=True)) for r in rates]
+    return [statistics.median(r) for r in rates], ratios
+
+
+def single_env_runner(env_id: str, seconds: float) -> Callable[[], float] | None:
+    """A block runner of `gym.make(env_id)` with random actions (None if the env is
+    not installed)."""
     try:
         env = gym.make(env_id)
     except Exception:  # an optional peer that is not installed
@@ -75,16 +108,7 @@ def single_env_rate(env_id: str, repeats: int, seconds: float) -> float | None:
 
     for _ in range(200):
         step()
-    n = calibrate(step, seconds)
-
-    def block() -> int:
-        for _ in range(n):
-            step()
-        return n
-
-    rate = median_rate(block, repeats)
-    env.close()
-    return rate
+    return block_runner(step, 1, seconds)
 
 
 def single_env_split(repeats: int, steps: int = 100) -> tuple[float, float, float, float]:
@@ -153,7 +177,8 @@ def physics_by_stage(repeats: int, steps: int = 200) -> list[tuple[str, float]]:
 # --- vector envs ------------------------------------------------------------------------
 
 
-def vector_rate(envs: gym.vector.VectorEnv, repeats: int, seconds: float) -> float:
+def vector_runner(envs: gym.vector.VectorEnv, seconds: float) -> Callable[[], float]:
+    """A block runner of `envs` with random actions, in env-steps/s."""
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (64, *envs.action_space.shape)).astype(np.float32)
@@ -165,16 +190,7 @@ def vector_rate(envs: gym.vector.VectorEnv, repeats: int, seconds: float) -> flo
 
     for _ in range(20):
         step()
-    n = calibrate(step, seconds)
-
-    def block() -> int:
-        for _ in range(n):
-            step()
-        return n * envs.num_envs
-
-    rate = median_rate(block, repeats)
-    envs.close()
-    return rate
+    return block_runner(step, envs.num_envs, seconds)
 
 
 # --- physics vs pymunk -----------------------------------------------------------------
@@ -381,15 +397,23 @@ def main(argv: list[str] | None = None) -> None:
         return "n/a" if value is None else f"{value:,.0f}{unit}"
 
     print("single envs ...", file=sys.stderr)
-    ours = single_env_rate("SquishyDrop-v0", r, s)
-    lunar = single_env_rate("LunarLanderContinuous-v3", r, s)
-    pendulum = single_env_rate("Pendulum-v1", r, s)
-    ratio = f"{ours / lunar:.2f}x LunarLander" if lunar else ""
+    peers = ("SquishyDrop-v0", "LunarLanderContinuous-v3", "Pendulum-v1")
+    runners = {env_id: single_env_runner(env_id, s) for env_id in peers}
+    present = [env_id for env_id in peers if runners[env_id] is not None]
+    rates, ratios = interleaved_rates([runners[env_id] for env_id in present], r)
+    rate = dict(zip(present, rates, strict=True))
+    ratio = dict(zip(present, ratios, strict=True))
+    versus = (
+        f"{ratio['LunarLanderContinuous-v3']:.2f}x LunarLander"
+        if "LunarLanderContinuous-v3" in ratio
+        else "LunarLander n/a"
+    )
     rows += [
-        ("single env, `gym.make`", "SquishyDrop-v0 steps/s", f"{fmt(ours)} ({ratio})"),
-        ("", "LunarLanderContinuous-v3 steps/s", fmt(lunar)),
-        ("", "Pendulum-v1 steps/s", fmt(pendulum)),
-    ]
+        ("single env, `gym.make`", "SquishyDrop-v0 steps/s",
+         f"{fmt(rate['SquishyDrop-v0'])} ({versus}, median of per-round ratios)"),
+        ("", "LunarLanderContinuous-v3 steps/s", fmt(rate.get("LunarLanderContinuous-v3"))),
+        ("", "Pendulum-v1 steps/s", fmt(rate.get("Pendulum-v1"))),
+    ]  # fmt: skip
     made, env_only, task_only, physics_only = single_env_split(r)
     rows.append(
         ("single env, where a step goes", "us per step: gym.make / env / task / physics",
@@ -404,11 +428,16 @@ def main(argv: list[str] | None = None) -> None:
     )  # fmt: skip
     print("vector envs ...", file=sys.stderr)
     for n in (1, 16, 64, 256):
-        native = vector_rate(gym.make_vec("SquishyDrop-v0", num_envs=n), r, s)
-        sync = vector_rate(gym.vector.SyncVectorEnv([lambda: gym.make("SquishyDrop-v0")] * n), r, s)
+        native = gym.make_vec("SquishyDrop-v0", num_envs=n)
+        sync = gym.vector.SyncVectorEnv([lambda: gym.make("SquishyDrop-v0")] * n)
+        (native_rate, sync_rate), (_, over_sync) = interleaved_rates(
+            [vector_runner(native, s), vector_runner(sync, s)], r
+        )
+        native.close()
+        sync.close()
         rows.append(
             (f"vector env, {n} worlds", "native / SyncVectorEnv env-steps/s",
-             f"{fmt(native)} / {fmt(sync)} ({native / sync:.1f}x)")
+             f"{fmt(native_rate)} / {fmt(sync_rate)} ({over_sync:.1f}x)")
         )  # fmt: skip
     print("physics ...", file=sys.stderr)
     physics = our_point_substeps(256, r, s)

@@ -204,10 +204,10 @@ def regime_line(results: list[Result]) -> str:
 def first_step_line(results: list[Result]) -> str:
     cold = ", ".join(f"W={r.worlds}: {r.first_step_seconds:.3f} s" for r in results)
     return (
-        f"First step of each batch, not in the table: {cold}. Only the first is cold (numba "
-        "compiles `world.advance`, or loads it from its on-disk cache, serial and parallel "
-        f"paths alike: threads from W >= {PARALLEL_MIN_WORLDS}); later batch sizes reuse "
-        "the loaded code."
+        f"First step of each batch, not in the table: {cold}. It is cold (numba compiles, "
+        "or loads its on-disk cache) only for the first batch size to use each entry point: "
+        f"world.advance for W < {PARALLEL_MIN_WORLDS}, world.advance_in_parallel for "
+        f"W >= {PARALLEL_MIN_WORLDS}; later batch sizes reuse the loaded code."
     )
 
 
