@@ -203,6 +203,7 @@ class DropTask:
         (self.squishy, self.episodes, drive), packed = pack(squishy, episodes, drive)
         self._task_buffers = tuple(packed)
         self.control, self.pad_x, self.wind = drive.control, drive.pad_x, drive.wind
+        self.arena = drive.arena
         self._actions = drive.actions
         """The last step's actions, clipped to [-1, 1]."""
         self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)

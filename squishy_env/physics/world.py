@@ -78,38 +78,6 @@ def uncounted(a: np.ndarray) -> np.ndarray:
     return carray(_address_as_pointer(a.ctypes.data), a.shape, a.dtype)
 
 
-@njit(cache=True, inline="always")
-def unpacked_model(floats, ints, table) -> Model:
-    """`Model` from a world's packed buffers (`World.compiled_inputs`), its arrays
-    views of them (tests check that each field comes back unchanged)."""
-    return Model(
-        vector(floats, table, MODEL_ROW + 0),  # point_inverse_masses
-        vector(floats, table, MODEL_ROW + 1),  # point_masses
-        array2(ints, table, MODEL_ROW + 2),  # spring_points
-        vector(floats, table, MODEL_ROW + 3),  # spring_rest_lengths
-        vector(floats, table, MODEL_ROW + 4),  # spring_stiffness
-        vector(floats, table, MODEL_ROW + 5),  # spring_damping
-        array2(ints, table, MODEL_ROW + 6),  # body_point_ranges
-        array2(ints, table, MODEL_ROW + 7),  # body_outline_ranges
-        vector(ints, table, MODEL_ROW + 8),  # outline_points
-        vector(floats, table, MODEL_ROW + 9),  # body_restitution
-        vector(floats, table, MODEL_ROW + 10),  # body_friction
-        vector(floats, table, MODEL_ROW + 11),  # body_gas_constants
-        vector(floats, table, MODEL_ROW + 12),  # body_min_areas
-        array2(floats, table, MODEL_ROW + 13),  # static_vertices
-        array2(ints, table, MODEL_ROW + 14),  # static_ranges
-        array2(floats, table, MODEL_ROW + 15),  # static_boxes
-        vector(floats, table, MODEL_ROW + 16),  # static_restitution
-        vector(floats, table, MODEL_ROW + 17),  # static_friction
-        vector(floats, table, MODEL_ROW + 18),  # gravity
-        scalar(floats, table, MODEL_ROW + 19),  # drag
-        scalar(floats, table, MODEL_ROW + 20),  # restitution_threshold
-        vector(floats, table, MODEL_ROW + 21),  # body_shape_stiffness
-        vector(floats, table, MODEL_ROW + 22),  # body_area_floors
-        array2(floats, table, MODEL_ROW + 23),  # point_rest_offsets
-    )
-
-
 @njit(cache=True)
 def all_finite(a: np.ndarray) -> bool:
     """Whether every entry of `a` is finite: compiled, as NumPy's call overhead on the
@@ -193,6 +161,44 @@ class Workspace(NamedTuple):
     """m, (worlds,): `health.world_penetration` after the last step."""
 
 
+MODEL_ROW = len(Programs._fields)
+"""A world packs its Programs, Model and Workspace in that order: the table row of
+Model's first field, and of Workspace's."""
+WORK_ROW = MODEL_ROW + len(Model._fields)
+
+
+@njit(cache=True, inline="always")
+def unpacked_model(floats, ints, table) -> Model:
+    """`Model` from a world's packed buffers (`World.compiled_inputs`), its arrays
+    views of them (tests check that each field comes back unchanged)."""
+    return Model(
+        vector(floats, table, MODEL_ROW + 0),  # point_inverse_masses
+        vector(floats, table, MODEL_ROW + 1),  # point_masses
+        array2(ints, table, MODEL_ROW + 2),  # spring_points
+        vector(floats, table, MODEL_ROW + 3),  # spring_rest_lengths
+        vector(floats, table, MODEL_ROW + 4),  # spring_stiffness
+        vector(floats, table, MODEL_ROW + 5),  # spring_damping
+        array2(ints, table, MODEL_ROW + 6),  # body_point_ranges
+        array2(ints, table, MODEL_ROW + 7),  # body_outline_ranges
+        vector(ints, table, MODEL_ROW + 8),  # outline_points
+        vector(floats, table, MODEL_ROW + 9),  # body_restitution
+        vector(floats, table, MODEL_ROW + 10),  # body_friction
+        vector(floats, table, MODEL_ROW + 11),  # body_gas_constants
+        vector(floats, table, MODEL_ROW + 12),  # body_min_areas
+        array2(floats, table, MODEL_ROW + 13),  # static_vertices
+        array2(ints, table, MODEL_ROW + 14),  # static_ranges
+        array2(floats, table, MODEL_ROW + 15),  # static_boxes
+        vector(floats, table, MODEL_ROW + 16),  # static_restitution
+        vector(floats, table, MODEL_ROW + 17),  # static_friction
+        vector(floats, table, MODEL_ROW + 18),  # gravity
+        scalar(floats, table, MODEL_ROW + 19),  # drag
+        scalar(floats, table, MODEL_ROW + 20),  # restitution_threshold
+        vector(floats, table, MODEL_ROW + 21),  # body_shape_stiffness
+        vector(floats, table, MODEL_ROW + 22),  # body_area_floors
+        array2(floats, table, MODEL_ROW + 23),  # point_rest_offsets
+    )
+
+
 @njit(cache=True, inline="always")
 def unpacked_workspace(floats, ints, table) -> Workspace:
     """`Workspace` from a world's packed buffers, as `unpacked_model`."""
@@ -211,12 +217,6 @@ def unpacked_workspace(floats, ints, table) -> Workspace:
         vector(ints, table, WORK_ROW + 11),  # contact_counts
         vector(floats, table, WORK_ROW + 12),  # penetration
     )
-
-
-MODEL_ROW = len(Programs._fields)
-"""A world packs its Programs, Model and Workspace in that order: the table row of
-Model's first field, and of Workspace's."""
-WORK_ROW = MODEL_ROW + len(Model._fields)
 
 
 @njit(cache=True, inline="always")
@@ -333,7 +333,7 @@ class World:
             contact_counts=contacts.counts,
             penetration=np.zeros(num_worlds),
         )
-        # The fields below are views of the buffers the step is passed.
+        # Programs, Model and Workspace as views of the buffers the step is passed.
         (self.programs, self.model, self.work), packed = pack(programs, model, workspace)
         self.compiled_inputs = (self.substeps, self.substep, tuple(packed))
         """What `advance` takes besides the state and control, for compiled callers
