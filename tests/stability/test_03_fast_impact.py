@@ -6,11 +6,12 @@ suite, at 30 m/s too). Static contacts follow each point's path over the substep
 static corners are tested against bodies, so a thin platform neither lets points
 through nor slips between two of them.
 
-The default body survives 30 m/s impacts straight down, and 100 m/s into the floor, as
-it is. An oblique 30 m/s impact, or 100 m/s into the thin platform, leaves it with a
-local fold of its rim (a folded rim is an equilibrium of its springs): strict xfails.
-The recovery effects (an area floor against flattening, shape matching to restore the
-shape) make it survive every case.
+The default body survives 30 m/s impacts straight down as it is, at 8 substeps and at
+16. At 100 m/s it is crushed flat: into the floor it came through at 8 substeps by luck
+and turns inside out at 12, 16 or 24; into the thin platform, or obliquely at 30 m/s,
+it keeps a local fold of its rim (a folded rim is an equilibrium of its springs):
+strict xfails. The recovery effects (an area floor against flattening, shape matching
+to restore the shape) make it survive every case, at 8 substeps and at 24.
 """
 
 from __future__ import annotations
@@ -24,12 +25,12 @@ PLATFORM = {"x": (3.0, 7.0), "bottom": 1.475, "top": 1.525}
 PROTECTED = {"shape_stiffness": 2000.0, "area_floor": 0.3}
 
 
-def _impact(speed: float, target: str, angle: float, **body) -> dict:
+def _impact(speed: float, target: str, angle: float, substeps: int = 8, **body) -> dict:
     velocity = [speed * np.sin(angle), -speed * np.cos(angle)]
     x = 5.0 - 1.5 * np.tan(angle)
     statics = [slab("platform", (5.0, 1.5), (4.0, 0.05))] if target == "platform" else None
     squishy = blob("squishy", (x, 3.0), velocity=velocity, **body)
-    return scene([squishy], statics=statics)
+    return scene([squishy], statics=statics, substeps=substeps)
 
 
 def _run_and_check(run: Run, target: str) -> None:
@@ -57,19 +58,26 @@ FOLDS = (
     "a plain ring blob (no shape matching) keeps a local fold of its rim after this "
     "impact: the folded rim is an equilibrium of its springs"
 )
-
-
-@pytest.mark.parametrize(
-    ("speed", "target"),
-    [
-        (30.0, "floor"),
-        (30.0, "platform"),
-        (100.0, "floor"),
-        pytest.param(100.0, "platform", marks=pytest.mark.xfail(strict=True, reason=FOLDS)),
-    ],
+INVERTS = (
+    "a plain ring blob (no shape matching, no area floor) crushed flat at 100 m/s turns "
+    "inside out (at 8 substeps it happens to come through; at 12, 16 and 24 it does not)"
 )
-def test_an_impact_straight_down_leaves_the_default_body_whole(speed, target):
-    _run_and_check(Run(_impact(speed, target, 0.0)), target)
+
+
+@pytest.mark.parametrize("substeps", [8, 16])
+@pytest.mark.parametrize("target", ["floor", "platform"])
+def test_a_30_m_s_impact_straight_down_leaves_the_default_body_whole(target, substeps):
+    _run_and_check(Run(_impact(30.0, target, 0.0, substeps)), target)
+
+
+@pytest.mark.xfail(strict=True, reason=INVERTS)
+def test_a_100_m_s_impact_into_the_floor_leaves_the_default_body_whole():
+    _run_and_check(Run(_impact(100.0, "floor", 0.0, 16)), "floor")
+
+
+@pytest.mark.xfail(strict=True, reason=FOLDS)
+def test_a_100_m_s_impact_into_the_platform_leaves_the_default_body_whole():
+    _run_and_check(Run(_impact(100.0, "platform", 0.0)), "platform")
 
 
 @pytest.mark.parametrize("angle", [0.0, 0.3])
@@ -77,6 +85,11 @@ def test_an_impact_straight_down_leaves_the_default_body_whole(speed, target):
 @pytest.mark.parametrize("speed", [30.0, 100.0])
 def test_a_fast_impact_neither_tunnels_nor_breaks_a_protected_body(speed, target, angle):
     _run_and_check(Run(_impact(speed, target, angle, **PROTECTED)), target)
+
+
+@pytest.mark.parametrize("target", ["floor", "platform"])
+def test_a_100_m_s_impact_leaves_a_protected_body_whole_at_finer_substeps(target):
+    _run_and_check(Run(_impact(100.0, target, 0.0, 24, **PROTECTED)), target)
 
 
 @pytest.mark.xfail(strict=True, reason=FOLDS)
