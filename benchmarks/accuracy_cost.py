@@ -1068,8 +1068,7 @@ def report(
         "## The integrators",
         "",
         "All share one signature and are picked by name (`integrator:` in a scene); the "
-        "contact stages run after the integrator in every substep, the same for all "
-        "(velocity Verlet's second kick after them: see below).",
+        "contact stages run after the integrator in every substep, the same for all.",
         "",
         "| integrator | force evaluations / substep | order | undamped oscillator |",
         "|---|---:|---:|---|",
@@ -1110,12 +1109,7 @@ def report(
         "(`integrators.spread_contact_corrections`): without that, very stiff springs at "
         "large steps (k/m = 1e6 per kg, 1 substep) held the contact stage's push-out in "
         "the springs next to the contact, and the blob came to rest a few cm squashed "
-        "with strain energy locked in; now it rests at its own height, within 1 mm. "
-        "Velocity Verlet takes its second kick after the contacts, at the positions they "
-        "corrected, and the contacts then take back the approach that kick gave "
-        "(`contacts.resolve_contact_velocities`): taken before them, it saw the resting "
-        "blob's rim sunk into the floor, and the hub reported about 2 cm/s downward with "
-        "no motion to show for it.",
+        "with strain energy locked in; now it rests at its own height, within 1 mm.",
         "",
         f"## Single spring oscillator (k/m = {SPRING_K:g} per kg, omega = "
         f"{math.sqrt(SPRING_K):g} rad/s, {PERIODS} periods)",

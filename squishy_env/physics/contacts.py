@@ -707,43 +707,11 @@ def apply_friction(
         t, nx, ny = floats[c, C_T], floats[c, C_NX], floats[c, C_NY]
         weight = floats[c, C_WEIGHT]
         cap = floats[c, C_FRICTION] * floats[c, C_IMPULSE]
-        if weight != 0.0 and cap != 0.0:
-            apply_coulomb_friction(v, inverse_masses, p, i, j, t, nx, ny, weight, cap)
-
-
-@njit(cache=True)
-def apply_coulomb_friction(v, inverse_masses, p, i, j, t, nx, ny, weight, cap) -> None:
-    """The tangential impulse that stops contact (p, i, j, t, n)'s sliding, at most
-    `cap` (N s) either way; `weight` (1/kg) is the contact's inverse mass."""
-    slide = relative_normal_velocity(v, p, i, j, t, -ny, nx)  # along the tangent
-    tangent_impulse = min(cap, max(-cap, -slide / weight))
-    apply_impulse(v, inverse_masses, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
-
-
-@njit(cache=True)
-def resolve_contact_velocities(
-    v: np.ndarray, inverse_masses: np.ndarray, ints: np.ndarray, floats: np.ndarray, count: int
-) -> None:
-    """For each contact the substep recorded, stop the approach that forces applied
-    after the contact stages gave it (velocity Verlet's second kick), with no bounce,
-    and Coulomb friction against that impulse.
-
-    A resting contact's force acts over the whole substep, the second half-kick
-    included: without this pass every point resting on the floor reported moving into
-    it at a h / 2 (a its load over its mass; 0.26 m/s for the default blob at rest).
-    Takes the inverse masses (1/kg, (P,)), not the `Model`, as `apply_friction` does."""
-    for c in range(count):
-        p, i, j = ints[c, C_POINT], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
-        t, nx, ny = floats[c, C_T], floats[c, C_NX], floats[c, C_NY]
-        weight = floats[c, C_WEIGHT]
-        approach = relative_normal_velocity(v, p, i, j, t, nx, ny)
-        if weight == 0.0 or approach >= 0.0:
+        if weight == 0.0 or cap == 0.0:
             continue
-        impulse = -approach / weight
-        apply_impulse(v, inverse_masses, p, i, j, t, impulse * nx, impulse * ny)
-        cap = floats[c, C_FRICTION] * impulse
-        if cap != 0.0:
-            apply_coulomb_friction(v, inverse_masses, p, i, j, t, nx, ny, weight, cap)
+        slide = relative_normal_velocity(v, p, i, j, t, -ny, nx)  # along the tangent
+        tangent_impulse = min(cap, max(-cap, -slide / weight))
+        apply_impulse(v, inverse_masses, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
 
 
 @njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model

@@ -33,7 +33,7 @@ from squishy_env.physics.contacts import (
     point_in_polygon,
 )
 from squishy_env.physics.forces import SPRINGS, best_fit_frame, goal_offset, outline_area
-from squishy_env.physics.integrators import INTEGRATORS, SCRATCH_SLOTS, integrate_substep
+from squishy_env.physics.integrators import INTEGRATORS, SCRATCH_SLOTS, integrate
 from squishy_env.physics.model import Layout, Model, point_mass_model
 
 SAFETY = 0.75
@@ -168,7 +168,7 @@ def amplification(integrator: str, omega: float, gamma: float, h: float) -> floa
     for dx, dv in ((1e-3, 0.0), (0.0, 1e-3)):
         x = np.array([[0.0, 0.0], [1.0 + dx, 0.0]])
         v = np.array([[0.0, 0.0], [dv, 0.0]])
-        integrate_substep(
+        integrate(
             INTEGRATORS[integrator],
             program,
             x,

@@ -8,12 +8,9 @@ An integrator advances one world by one substep `h` (s):
 are work buffers; forces come from `accumulate_forces(force_program, ...)`, as many
 times as the method needs. Contacts are not the integrator's business: the contact
 stages run after it, the same whatever the integrator, so the integrators can be
-compared fairly (docs/accuracy_cost.md does). Two methods answer them: implicit Euler
+compared fairly (docs/accuracy_cost.md does). One exception: implicit Euler then
 passes the contacts' corrections on through its system (`spread_contact_corrections`),
-since an implicit method answers an impulse with the whole body, and velocity Verlet
-takes its second kick after them (`velocity_verlet_second_kick`), at the corrected
-positions, after which the contacts take back the approach that kick gave
-(`contacts.resolve_contact_velocities`).
+since an implicit method answers an impulse with the whole body.
 
 | name                  | force evaluations | order | undamped oscillator, omega h  |
 |-----------------------|-------------------|-------|-------------------------------|
@@ -134,10 +131,8 @@ def velocity_verlet(
     substep gives (1 - gamma h / 2)^2 = 1 - gamma h + (gamma h)^2 / 4 instead of
     exp(-gamma h), so the global error has a term of size gamma h.
 
-    This function is the first kick and the drift. The second kick,
-    `velocity_verlet_second_kick`, runs after the contact stages (`World`'s step), so
-    that it sees the positions they corrected; nor is its force reused at the start of
-    the next substep, since the contacts change v in between: hence two evaluations.
+    The force at the end of a substep is not reused at the start of the next, since
+    the contact stages change x and v in between: hence two evaluations, not one.
     """
     accumulate_forces(program, x, v, control, f, m)
     half = 0.5 * h
@@ -147,25 +142,7 @@ def velocity_verlet(
         v[p, 1] += f[p, 1] * w * half
         x[p, 0] += v[p, 0] * h
         x[p, 1] += v[p, 1] * h
-
-
-@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
-def velocity_verlet_second_kick(
-    program: np.ndarray,
-    x: np.ndarray,
-    v: np.ndarray,
-    control: np.ndarray,
-    m: Model,
-    f: np.ndarray,
-    h: float,
-) -> None:
-    """Velocity Verlet's second kick, v' = v_half + a(x', v_half) h / 2, taken at the
-    positions x' the contact stages corrected. Taken before them, as the method reads,
-    it saw a resting body's contact points sunk into the floor, whose springs then
-    pulled the rest of the body down: a blob at rest reported its hub moving down at
-    about 2 cm/s with no motion to show for it."""
     accumulate_forces(program, x, v, control, f, m)
-    half = 0.5 * h
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         v[p, 0] += f[p, 0] * w * half
@@ -530,8 +507,7 @@ def integrate(
     scratch: np.ndarray,
     h: float,
 ) -> None:
-    """Run integrator number `integrator` (a value of `INTEGRATORS`) up to the contact
-    stages: all of it but velocity Verlet's second kick (`velocity_verlet_second_kick`)."""
+    """Run integrator number `integrator` (a value of `INTEGRATORS`)."""
     if integrator == SEMI_IMPLICIT_EULER:
         semi_implicit_euler(program, x, v, control, m, f, scratch, h)
     elif integrator == FORWARD_EULER:
@@ -542,21 +518,3 @@ def integrate(
         rk4(program, x, v, control, m, f, scratch, h)
     elif integrator == IMPLICIT_EULER:
         implicit_euler(program, x, v, control, m, f, scratch, h)
-
-
-@njit(cache=True)
-def integrate_substep(
-    integrator: int,
-    program: np.ndarray,
-    x: np.ndarray,
-    v: np.ndarray,
-    control: np.ndarray,
-    m: Model,
-    f: np.ndarray,
-    scratch: np.ndarray,
-    h: float,
-) -> None:
-    """One whole substep of integrator number `integrator`, with no contacts."""
-    integrate(integrator, program, x, v, control, m, f, scratch, h)
-    if integrator == VELOCITY_VERLET:
-        velocity_verlet_second_kick(program, x, v, control, m, f, h)

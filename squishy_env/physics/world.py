@@ -4,9 +4,7 @@ One step of `dt` seconds is `substeps` repetitions of
 
     forces (the scene's force stages) -> integrator -> contacts (the scene's contact stages)
 
-(with implicit Euler, then the contacts' corrections spread through its system; with
-velocity Verlet, then its second kick, at the corrected positions, and the contacts'
-velocities once more),
+(with implicit Euler, then the contacts' corrections spread through its system),
 compiled into one call over all worlds. Stages a scene does not declare are not in the
 programs at all, so they cost nothing; `World.stages` names what runs, in order.
 """
@@ -24,7 +22,6 @@ from squishy_env.physics.contacts import (
     CONTACT_STAGES,
     ContactBuffers,
     contact_buffers,
-    resolve_contact_velocities,
     resolve_contacts,
 )
 from squishy_env.physics.forces import FORCE_STAGES
@@ -38,11 +35,9 @@ from squishy_env.physics.integrators import (
     IMPLICIT_EULER,
     POSITIONS_BEFORE_CONTACTS,
     SCRATCH_SLOTS,
-    VELOCITY_VERLET,
     integrate,
     integrator_code,
     spread_contact_corrections,
-    velocity_verlet_second_kick,
 )
 from squishy_env.physics.model import Layout, Model
 from squishy_env.physics.packing import array2, array3, array4, pack, scalar, vector
@@ -120,23 +115,18 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     controls = uncounted(control[w])
     forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
     implicit = programs.integrator == IMPLICIT_EULER
-    verlet = programs.integrator == VELOCITY_VERLET
     for _ in range(substeps):
         copy_points(start_x, xw)
         copy_points(start_v, vw)
         integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, h)
         if implicit:
             copy_points(scratch[POSITIONS_BEFORE_CONTACTS], xw)
-        count = resolve_contacts(
+        work.contact_counts[w] = resolve_contacts(
             contacts, xw, start_x, vw, start_v, m, vertices, boxes, loop, start_loop,
             body_boxes, ints, floats, h,
         )  # fmt: skip
-        work.contact_counts[w] = count
         if implicit:
             spread_contact_corrections(forces, xw, vw, m, scratch, h)
-        elif verlet:
-            velocity_verlet_second_kick(forces, xw, vw, controls, m, fw, h)
-            resolve_contact_velocities(vw, m.point_inverse_masses, ints, floats, count)
     # Health after the step, for free (no second call from Python).
     depth = 0.0
     if world_is_finite(xw, vw):

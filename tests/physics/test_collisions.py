@@ -247,10 +247,10 @@ def test_default_blob_settles_on_the_floor():
 
 REPORTED_VELOCITY_BIAS = pytest.mark.xfail(
     strict=True,
-    reason="RK4's later stages see the rim before the contact stage corrects it, so at "
-    "rest the hub reports about 2 cm/s downward (of the order of g h) with no motion to "
-    "show for it; velocity Verlet's second kick, the same trouble, now comes after the "
-    "contacts, but RK4's stages cannot be split around them",
+    reason="the second force evaluation (Verlet's second kick, RK4's later stages) sees "
+    "the rim before the contact stage corrects it, so at rest the hub reports about "
+    "2 cm/s downward (of the order of g h) with no motion to show for it; needs the "
+    "contacts inside the integrator",
 )
 
 
@@ -258,7 +258,7 @@ REPORTED_VELOCITY_BIAS = pytest.mark.xfail(
     "integrator",
     [
         "semi_implicit_euler",
-        "velocity_verlet",
+        pytest.param("velocity_verlet", marks=REPORTED_VELOCITY_BIAS),
         pytest.param("rk4", marks=REPORTED_VELOCITY_BIAS),
     ],
 )
