@@ -159,8 +159,8 @@ class SquishyDropSB3VecEnv(VecEnv):
                 infos[i].update(final_infos[i])
                 infos[i]["terminal_observation"] = np.array(info["final_obs"][i], copy=True)
                 self.reset_infos[i] = {}
-        for i in range(self.num_envs):
-            infos[i]["TimeLimit.truncated"] = bool(truncated[i] and not terminated[i])
+        for world_info, cut in zip(infos, (truncated & ~terminated).tolist(), strict=True):
+            world_info["TimeLimit.truncated"] = cut
         return obs, rewards.astype(np.float32), dones.astype(bool), infos
 
     def close(self) -> None:
@@ -303,13 +303,17 @@ def _split_infos(info: dict[str, Any], num_envs: int) -> list[dict[str, Any]]:
     """Gymnasium's vector info (arrays (N,) with `_key` masks) as N dicts of plain Python
     values, leaving out the same-step autoreset's `final_obs` and `final_info`."""
     infos: list[dict[str, Any]] = [{} for _ in range(num_envs)]
+    everyone = range(num_envs)
     for key, values in info.items():
         if key.startswith("_") or key in _VECTOR_INFO_KEYS:
             continue
-        mask = info.get(f"_{key}", np.ones(num_envs, dtype=bool))
-        for i in np.flatnonzero(mask):
-            value = values[i]
-            infos[i][key] = value.item() if isinstance(value, np.generic) else value
+        mask = info.get(f"_{key}")
+        worlds = everyone if mask is None or mask.all() else np.flatnonzero(mask).tolist()
+        # One tolist() per key, not an item() per world: a third of a 16-world step's
+        # time in PPO went to building these dicts.
+        plain = values.tolist() if isinstance(values, np.ndarray) else list(values)
+        for i in worlds:
+            infos[i][key] = plain[i]
     return infos
 
 
