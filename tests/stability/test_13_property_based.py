@@ -7,14 +7,24 @@ step, the substeps and the integrator; every step each point gets a full-strengt
 a random direction. The run must stay finite, report finite health, and its energy
 must never grow beyond what the pushes put in.
 
-Bodies have some damping (at least 0.1 N s/m): an undamped, perfectly elastic,
-frictionless body pushed this hard reaches speeds at which its contacts add energy,
-until it turns non-finite (the strict xfail below). A drawn scene the build refuses
-(forward Euler on undamped forces: unstable at every step) is not a valid scene and is
-rejected. The examples are derandomized, so the default run is the same every time;
-runs with many more examples (150) have found nearly elastic (e ~ 0.95), lightly
-damped stiff boxes whose energy grows at impact beyond the bound (docs/stability.md,
-limitations), and nothing else.
+Bodies have some damping (at least 0.1 N s/m). Where symplectic Euler integrates an
+undamped body's forces (semi-implicit Euler, the article's method; shape matching and
+pressure under implicit Euler, which treats them explicitly) the run fails: that
+method's energy error on an undamped mode is bounded for a given modal energy (about
+omega h / 2 of it), but the pushes raise that energy without limit when nothing
+dissipates it, and the error grows with it. An undamped blob in free space, no contacts
+at all, exceeds the energy bound within 2,000 steps, and an undamped, perfectly elastic,
+frictionless one turns non-finite (the strict xfail below); velocity Verlet and RK4 pass
+both (the tests below). Drawing undamped bodies for the other integrators only moved the
+derandomized examples onto a known limitation (an e = 1 blob under RK4 just over the
+bound). A drawn scene the build refuses (forward Euler on undamped forces: unstable at
+every step) is not a valid scene and is rejected. The examples are derandomized, so the
+default run is the same every time. Random (not derandomized) runs of 150 examples find
+more, listed in docs/stability.md: nearly elastic (e ~ 0.95), lightly damped stiff boxes
+whose energy grows at impact beyond the bound; a light stiff blob under implicit Euler
+at one large substep that gains energy in its floor and wall contacts, with no pushes at all (the
+strict xfail below); and a pressure ring whose first inflation exceeds the bound, which
+does not count the pressure's stored energy in the scale it is a fraction of.
 """
 
 from __future__ import annotations
@@ -95,19 +105,25 @@ def _random_full_force(body, dt, substeps, integrator, seed):
     run.assert_energy_bounded()
 
 
+UNDAMPED_ELASTIC = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1.0],
+                    "mass": 1.0, "stiffness": 50.0, "damping": 0.0, "restitution": 1.0,
+                    "friction": 0.0, "radius": 0.5, "points": 6}  # fmt: skip
+
+
 @pytest.mark.xfail(
     strict=True,
-    reason="an undamped, perfectly elastic, frictionless blob (k = 50 N/m) pushed at full "
-    "force gains energy at its contacts: the total jumps only in steps with a floor or wall "
-    "contact, once its points reach 30-70 m/s and move a large part of its size per "
-    "substep, until the state turns non-finite; with the static contacts off the same run "
-    "stays finite (docs/stability.md)",
+    reason="semi-implicit Euler on an undamped, perfectly elastic, frictionless blob "
+    "(k = 50 N/m) pushed at full force: its energy error grows with the modal energy the "
+    "pushes pump in, the contacts return what their corrections store, and once its points "
+    "reach 30-70 m/s the state turns non-finite (docs/stability.md)",
 )
-def test_an_undamped_elastic_blob_under_random_full_force():
-    body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1.0], "mass": 1.0,
-            "stiffness": 50.0, "damping": 0.0, "restitution": 1.0, "friction": 0.0,
-            "radius": 0.5, "points": 6}  # fmt: skip
-    _random_full_force(body, 1 / 30, 1, "semi_implicit_euler", 0)
+def test_an_undamped_elastic_blob_under_random_full_force_with_semi_implicit_euler():
+    _random_full_force(UNDAMPED_ELASTIC, 1 / 30, 1, "semi_implicit_euler", 0)
+
+
+@pytest.mark.parametrize("integrator", ["velocity_verlet", "rk4"])
+def test_an_undamped_elastic_blob_under_random_full_force(integrator):
+    _random_full_force(UNDAMPED_ELASTIC, 1 / 30, 1, integrator, 0)
 
 
 def test_a_damped_blob_at_one_large_substep_under_random_full_force():
@@ -119,3 +135,19 @@ def test_a_damped_blob_at_one_large_substep_under_random_full_force():
             "stiffness": 50.0, "damping": 3.0, "restitution": 0.0, "friction": 0.0,
             "radius": 0.5, "points": 6}  # fmt: skip
     _random_full_force(body, 1 / 30, 1, "rk4", 0)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="implicit Euler at one 1/30 s substep on a light stiff blob (0.16 kg, k = 2318 "
+    "N/m, 13 points, e = 0.94) thrown at 10 m/s: with no pushes at all its energy rises "
+    "6 J above its lowest within 300 steps (from 13 J; 99 J within 2,000), in its floor and "
+    "wall contacts; at 4 substeps it does not (docs/stability.md)",
+)
+def test_a_light_stiff_blob_thrown_at_a_wall_under_implicit_euler_at_one_large_substep():
+    body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 3.26], "mass": 0.158,
+            "stiffness": 2318.0, "damping": 6.23, "restitution": 0.94, "friction": 1.37,
+            "velocity": [9.17, -4.06], "radius": 1 / 3, "points": 13}  # fmt: skip
+    run = Run(scene([body], dt=1 / 30, substeps=1, integrator="implicit_euler"))
+    run.run(300)
+    run.assert_energy_bounded()
