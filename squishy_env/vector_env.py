@@ -147,7 +147,8 @@ class SquishyDropVectorEnv(VectorEnv):
                 "_final_info": done,
             }
             self._reset_worlds(done, None)
-        return self.task.observe(), reward, terminated, truncated, infos
+            observations = self.task.observe()  # the reset worlds' first observations
+        return observations, reward, terminated, truncated, infos
 
     def render(self) -> tuple[np.ndarray, ...] | None:
         if self.render_mode is None:
