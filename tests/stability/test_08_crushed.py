@@ -68,26 +68,58 @@ def test_a_blob_under_a_load_it_cannot_carry():
     run.assert_at_rest_and_clean()
 
 
-def test_a_blob_between_closing_walls():
-    """Two heavy blocks on the floor pushed together by a constant force until the blob
-    between them (1 m wide) is squeezed into less than half its width."""
-    block = {"mass": 20.0, "stiffness": 20_000.0, "damping": 20.0, "friction": 0.2}
-    bodies = [
-        blob("squishy", (5.0, 0.5 + 1e-3), **SQUISHY),
-        box("left", (3.7, 0.3 + 1e-3), (1.6, 0.6), **block),
-        box("right", (6.3, 0.3 + 1e-3), (1.6, 0.6), **block),
-    ]
+def _closing_walls(force: float, bodies: list[dict]) -> tuple[Run, np.ndarray]:
+    """`bodies` in the arena (floor friction 0.2), and the control that pushes "left" to
+    the right and "right" to the left by `force` (N) each, spread over their points."""
     spec = scene(bodies, arena={"width": 10.0, "height": 7.5, "friction": 0.2})
     run = Run({**spec, "effects": [*Scene(spec).effects, "control"]})
-    force = 600.0  # N on each block, inward
     control = np.zeros_like(run.state.positions)
     for name, sign in (("left", 1.0), ("right", -1.0)):
         a, b = run.model.body_point_ranges[run.world.layout.body_index(name)]
         control[0, a:b, 0] = sign * force / (b - a)
+    return run, control
+
+
+BLOCK = {"mass": 20.0, "stiffness": 20_000.0, "damping": 20.0, "friction": 0.2}
+
+
+def test_a_blob_between_closing_walls():
+    """Two heavy blocks on the floor, taller than the blob (2 m) so that it cannot be
+    squeezed out over them, pushed together by 600 N each until the blob between them
+    (1 m wide) is squeezed into less than half its width; every check while still
+    pushed. (With blocks lower than the blob it pops out over them, and is then not
+    squeezed at all.)"""
+    bodies = [
+        blob("squishy", (5.0, 0.5 + 1e-3), **SQUISHY),
+        box("left", (3.7, 1.0 + 1e-3), (1.6, 2.0), **BLOCK),
+        box("right", (6.3, 1.0 + 1e-3), (1.6, 2.0), **BLOCK),
+    ]
+    run, control = _closing_walls(600.0, bodies)
     run.run(600, lambda _: control)
-    gap = run.centroid("right")[0, 0] - run.centroid("left")[0, 0] - 1.6
-    assert gap < 0.5, f"the walls closed to {gap:.2f} m only"
     run.run_until_rest(1200, control=control)  # still pushing
     run.assert_energy_bounded()
     run.assert_at_rest_and_clean()
-    assert run.area_ratio("squishy")[0] > 0.3
+    gap = run.centroid("right")[0, 0] - run.centroid("left")[0, 0] - 1.6
+    assert gap < 0.5, f"the walls closed to {gap:.2f} m only"
+    squishy = run.state.positions[0, run.outlines[0]]
+    assert run.centroid("left")[0, 0] < squishy[:, 0].min()
+    assert squishy[:, 0].max() < run.centroid("right")[0, 0]
+    assert squishy[:, 1].max() < 2.0, "the blob was squeezed out over the blocks"
+    assert 0.3 < run.area_ratio("squishy")[0] < 0.95
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="two equal 4-point boxes side by side, pushed together at 600 N each, meet "
+    "corner to corner at equal heights: contacts are found for points inside an outline, "
+    "and each corner enters the other box exactly through its corner, so no crossing edge "
+    "pushes them apart and they pass through each other",
+)
+def test_two_equal_boxes_pushed_together_stay_apart():
+    bodies = [box("left", (4.5, 0.3 + 1e-3), (0.6, 0.6), **BLOCK),
+              box("right", (5.5, 0.3 + 1e-3), (0.6, 0.6), **BLOCK)]  # fmt: skip
+    run, control = _closing_walls(600.0, bodies)
+    for _ in range(300):
+        run.step(control)
+        deepest = run.world.health(run.state)["max_penetration"][0]
+        assert deepest < 0.006, f"step {run.steps}: a corner is {deepest:.3f} m inside"
