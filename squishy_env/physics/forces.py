@@ -110,34 +110,42 @@ def add_pressure_forces(x: np.ndarray, f: np.ndarray, m: Model) -> None:
             f[j, 1] += fy
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # per force evaluation: see world.py
 def best_fit_frame(x: np.ndarray, m: Model, body: int):
     """The rigid placement of a body's rest shape that best fits its points.
 
-    Returns (cx, cy, cos, sin): the centre of mass c, and the proper rotation R that
-    maximises trace(R^T A) for A = sum_i m_i (x_i - c) q_i^T, q_i the rest offsets
-    (Mueller et al. 2005, in 2D the polar decomposition is one atan2). R is a rotation
-    (det +1) even when the body is turned inside out, so its goal shape is never a
-    mirror image. A degenerate A (every point at the centre) gives R = I.
+    Returns (mass, cx, cy, cos, sin): the body's mass M (kg), its centre of mass c, and
+    the proper rotation R that maximises trace(R^T A) for A = sum_i m_i (x_i - c) q_i^T,
+    q_i the rest offsets (Mueller et al. 2005; in 2D the polar decomposition is the
+    direction of (A00 + A11, A10 - A01)). R is a rotation (det +1) even when the body is
+    turned inside out, so its goal shape is never a mirror image. A degenerate A (every
+    point at the centre) gives R = I.
     """
     start, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
+    # One pass: the q_i are offsets from the rest centre of mass, so sum_i m_i q_i = 0
+    # and any reference point may stand in for c in A; the body's first point keeps
+    # the products small far from the origin.
+    ox, oy = x[start, 0], x[start, 1]
     total, cx, cy = 0.0, 0.0, 0.0
-    for p in range(start, stop):
-        total += m.point_masses[p]
-        cx += m.point_masses[p] * x[p, 0]
-        cy += m.point_masses[p] * x[p, 1]
-    cx /= total
-    cy /= total
     a00, a01, a10, a11 = 0.0, 0.0, 0.0, 0.0
     for p in range(start, stop):
-        dx, dy = x[p, 0] - cx, x[p, 1] - cy
+        mass = m.point_masses[p]
+        dx, dy = x[p, 0] - ox, x[p, 1] - oy
         qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
-        a00 += m.point_masses[p] * dx * qx
-        a01 += m.point_masses[p] * dx * qy
-        a10 += m.point_masses[p] * dy * qx
-        a11 += m.point_masses[p] * dy * qy
-    angle = np.arctan2(a10 - a01, a00 + a11)
-    return cx, cy, np.cos(angle), np.sin(angle)
+        total += mass
+        cx += mass * dx
+        cy += mass * dy
+        a00 += mass * dx * qx
+        a01 += mass * dx * qy
+        a10 += mass * dy * qx
+        a11 += mass * dy * qy
+    cx = ox + cx / total
+    cy = oy + cy / total
+    cos_part, sin_part = a00 + a11, a10 - a01
+    norm = np.hypot(cos_part, sin_part)
+    if norm == 0.0:
+        return total, cx, cy, 1.0, 0.0
+    return total, cx, cy, cos_part / norm, sin_part / norm
 
 
 @njit(cache=True, inline="always")  # per point: a call would pay for every array of Model
@@ -148,7 +156,7 @@ def goal_offset(x: np.ndarray, m: Model, p: int, cx: float, cy: float, c: float,
     return cx + c * qx - s * qy - x[p, 0], cy + s * qx + c * qy - x[p, 1]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # a stage: see world.py
 def add_shape_matching(x: np.ndarray, f: np.ndarray, m: Model) -> None:
     """Pull each point toward its goal g_i = c + R q_i, the best-fit placement of the
     body's rest shape (`best_fit_frame`): F_i = k (m_i / M) (g_i - x_i), k the body's
@@ -164,10 +172,7 @@ def add_shape_matching(x: np.ndarray, f: np.ndarray, m: Model) -> None:
         if stiffness == 0.0:
             continue
         start, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
-        total = 0.0
-        for p in range(start, stop):
-            total += m.point_masses[p]
-        cx, cy, c, s = best_fit_frame(x, m, body)
+        total, cx, cy, c, s = best_fit_frame(x, m, body)
         for p in range(start, stop):
             gx, gy = goal_offset(x, m, p, cx, cy, c, s)
             gain = stiffness * m.point_masses[p] / total

@@ -354,10 +354,7 @@ def _shape_energy(positions, m: Model) -> np.ndarray:
             if stiffness == 0.0:
                 continue
             start, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
-            total = 0.0
-            for p in range(start, stop):
-                total += m.point_masses[p]
-            cx, cy, c, s = best_fit_frame(x, m, body)
+            total, cx, cy, c, s = best_fit_frame(x, m, body)
             for p in range(start, stop):
                 gx, gy = goal_offset(x, m, p, cx, cy, c, s)
                 out[w] += 0.5 * stiffness * m.point_masses[p] / total * (gx * gx + gy * gy)
