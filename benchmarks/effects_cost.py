@@ -5,12 +5,16 @@ dropped towards a floor, a pad and three pegs; only the `effects:` list (and, fo
 first rows, which static colliders exist) changes:
 
     gravity -> + springs -> + floor contact -> + pad and pegs -> + body contacts
-            -> + pressure -> + friction
+            -> + pressure -> + friction -> + shape matching -> + area floor
 
-plus "undeclared" rows: scenes that contain every collider, both bodies and the
-balloon's gas but declare only the effects of an earlier row. A stage a scene does not
-declare is not in its program at all, so those rows should cost the same as the rows
-they copy, within the timing noise; the table shows the difference and the noise.
+(the last two are the recovery effects of docs/stability.md, on the ring blob: shape
+stiffness 2000 N/m, an area floor of 0.3 of its rest area)
+
+plus "undeclared" rows: scenes that contain every collider, both bodies, the balloon's
+gas and the blob's shape stiffness and area floor, but declare only the effects of an
+earlier row. A stage a scene does not declare is not in its program at all, so those
+rows should cost the same as the rows they copy, within the timing noise; the table
+shows the difference and the noise.
 
 Timing: semi-implicit Euler, 8 substeps per 1/60 s step. The timed regime is the
 same for every scene: a snapshot of the full scene (every effect) 2 s after the drop,
@@ -62,7 +66,7 @@ BODIES = [
     {
         "name": "squishy", "builder": "ring_blob", "center": [2.6, 1.0], "radius": 0.5,
         "points": 24, "mass": 1.0, "stiffness": 600.0, "damping": 1.5, "friction": 0.6,
-        "restitution": 0.3,
+        "restitution": 0.3, "shape_stiffness": 2000.0, "area_floor": 0.3,
     },
     {
         "name": "balloon", "builder": "pressure_ring", "center": [3.0, 2.4], "radius": 0.45,
@@ -102,7 +106,19 @@ LADDER = [
         (FLOOR, PAD, *PEGS),
         ("gravity", "springs", "pressure", "static_contacts", "body_contacts", "friction"),
     ),
-]
+    Case(
+        "+ shape matching",
+        (FLOOR, PAD, *PEGS),
+        ("gravity", "springs", "pressure", "shape_matching", "static_contacts",
+         "body_contacts", "friction"),
+    ),
+    Case(
+        "+ area floor",
+        (FLOOR, PAD, *PEGS),
+        ("gravity", "springs", "pressure", "shape_matching", "area_floor", "static_contacts",
+         "body_contacts", "friction"),
+    ),
+]  # fmt: skip
 UNDECLARED = [
     Case("all colliders present, only gravity declared", (FLOOR, PAD, *PEGS), ("gravity",),
          copies="gravity"),
@@ -111,6 +127,9 @@ UNDECLARED = [
     Case("all colliders present, no friction declared", (FLOOR, PAD, *PEGS),
          ("gravity", "springs", "pressure", "static_contacts", "body_contacts"),
          copies="+ pressure"),
+    Case("all present, no shape matching or area floor declared", (FLOOR, PAD, *PEGS),
+         ("gravity", "springs", "pressure", "static_contacts", "body_contacts", "friction"),
+         copies="+ friction"),
 ]  # fmt: skip
 
 
@@ -245,9 +264,9 @@ def markdown_tables(
         previous = label
     lines += [
         "",
-        "Undeclared effects: the same stages, with every collider, both bodies and the",
-        "balloon's gas present in the scene but not declared in `effects:`; noise is the",
-        "larger of the two rows' spreads.",
+        "Undeclared effects: the same stages, with every collider, both bodies, the",
+        "balloon's gas and the blob's shape stiffness and area floor present in the scene",
+        "but not declared in `effects:`; noise is the larger of the two rows' spreads.",
         "",
         "| scene | stages per substep | 1 world: us / step | same stages, nothing else present "
         f"| difference | noise | {BATCH} worlds: difference per world | noise |",
