@@ -108,22 +108,29 @@ def point_in_polygon(px: float, py: float, loop: np.ndarray, n: int) -> bool:
 
 
 @njit(cache=True)
-def nearest_edge(px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: float):
-    """The edge of `loop[:n]` nearest to (px, py) among those whose outward normal has
-    a positive component along (ux, uy); among all edges when (ux, uy) = (0, 0).
+def nearest_edge(
+    px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: float, min_cos: float
+):
+    """The edge of `loop[:n]` nearest to (px, py) among those whose outward normal n
+    has n . u > min_cos |u| (a positive component along u = (ux, uy) at min_cos = 0);
+    among all edges when u = (0, 0).
 
     Returns (k, t, distance, nx, ny): edge k runs from vertex k to k + 1, t in [0, 1]
     is the closest point's parameter along it, n its outward (counter-clockwise) unit
     normal; k = -1 if no edge qualifies. Zero-length edges are skipped.
     """
     any_direction = ux == 0.0 and uy == 0.0
+    u2 = ux * ux + uy * uy
     best_k, best_t, best_d2, best_nx, best_ny = -1, 0.0, np.inf, 0.0, 0.0
     for k in range(n):
         ax, ay = loop[k, 0], loop[k, 1]
         kb = (k + 1) % n
         ex, ey = loop[kb, 0] - ax, loop[kb, 1] - ay
         length2 = ex * ex + ey * ey
-        if length2 < 1e-24 or (not any_direction and ey * ux - ex * uy <= 0.0):
+        if length2 < 1e-24:
+            continue
+        along = ey * ux - ex * uy  # (n . u) |e|
+        if not any_direction and (along <= 0.0 or along * along <= min_cos**2 * length2 * u2):
             continue
         t = min(1.0, max(0.0, ((px - ax) * ex + (py - ay) * ey) / length2))
         dx, dy = ax + t * ex - px, ay + t * ey - py
@@ -138,7 +145,7 @@ def nearest_edge(px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: 
 @njit(cache=True)
 def closest_edge(px: float, py: float, loop: np.ndarray, n: int):
     """The edge of `loop[:n]` nearest to (px, py); see `nearest_edge`."""
-    return nearest_edge(px, py, loop, n, 0.0, 0.0)
+    return nearest_edge(px, py, loop, n, 0.0, 0.0, 0.0)
 
 
 @njit(cache=True)
@@ -450,11 +457,18 @@ def edge_contact(px: float, py: float, loop: np.ndarray, n: int, k: int):
 
 @njit(cache=True)
 def escape_edge(px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: float):
-    """The edge a point with no crossing to go by leaves a polygon through: the
-    closest one whose outward normal has a positive component along (ux, uy), the
-    direction from the polygon toward the point's own body; the closest edge of all
-    if none has. Same returns as `closest_edge`."""
-    found = nearest_edge(px, py, loop, n, ux, uy)
+    """The edge a point with no crossing to go by leaves a polygon through: the closest
+    one whose outward normal is within 60 degrees of (ux, uy), the direction from the
+    polygon toward the point's own body (every convex outline has one); else the
+    closest with a positive component along it; else the closest of all. Same returns
+    as `closest_edge`.
+
+    Not merely the closest facing edge: an edge nearly along (ux, uy), such as a box's
+    bottom edge for a box beside it on the floor, passes right by a corner sliding
+    along its line, and pushing the corner off it does not part the boxes."""
+    found = nearest_edge(px, py, loop, n, ux, uy, 0.5)
+    if found[0] < 0:
+        found = nearest_edge(px, py, loop, n, ux, uy, 0.0)
     if found[0] < 0:
         return closest_edge(px, py, loop, n)
     return found

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from squishy_env.physics import load_scene
-from squishy_env.physics.contacts import C_DEPTH
+from squishy_env.physics.contacts import C_DEPTH, escape_edge
 from squishy_env.physics.scene import Scene
 from tests.physics import helpers as H
 
@@ -111,6 +111,44 @@ def test_collision_energy_loss_grows_as_restitution_falls():
     ratios = [_elastic_energy_ratio(e, 16) for e in (1.0, 0.5, 0.0)]
     assert ratios[0] > ratios[1] > ratios[2]
     assert ratios[0] - ratios[2] > 0.2
+
+
+# --- the escape edge of a point with no crossing to go by -----------------------------------
+
+SQUARE = np.array([[0.0, 0.0], [1.0, 0.0], [1.0, 1.0], [0.0, 1.0]])
+"""A unit square, counter-clockwise: edge 0 bottom, 1 right, 2 top, 3 left."""
+
+
+@pytest.mark.parametrize(
+    ("point", "toward", "edge", "depth"),
+    [
+        # A corner of a box to the left that slid in along the floor: nearest to the
+        # bottom edge (1e-9 m), whose normal is square to the way out; it leaves left.
+        ((0.05, 1e-9), (-1.0, 1e-7), 3, 0.05),
+        ((0.05, 1e-9), (-1.0, -1e-7), 3, 0.05),
+        # Its own body 25 degrees below straight left: the left edge (25 degrees off)
+        # qualifies, the nearer bottom edge (65 degrees off) does not.
+        ((0.3, 0.2), (-np.cos(0.44), -np.sin(0.44)), 3, 0.3),
+        # Straight below: the bottom edge, the nearest within 60 degrees.
+        ((0.3, 0.2), (0.0, -1.0), 0, 0.2),
+    ],
+)
+def test_a_point_leaves_by_the_nearest_edge_facing_its_own_body(point, toward, edge, depth):
+    found, _, distance, nx, ny = escape_edge(*point, SQUARE, 4, *toward)
+    assert found == edge
+    assert distance == pytest.approx(depth)
+    assert nx * toward[0] + ny * toward[1] > 0.5 * np.hypot(*toward)
+
+
+def test_with_no_edge_within_60_degrees_a_point_leaves_by_the_nearest_facing_one():
+    """A thin triangle whose two long edges face 66 and 61 degrees off +x and whose
+    short edge faces -x: toward +x none is within 60 degrees, and of the two long edges
+    the nearer (edge 1, 0.39 m) is taken, not the nearest of all (the short edge, 0.1 m,
+    facing away)."""
+    triangle = np.array([[0.0, 0.0], [1.0, 0.45], [0.0, 1.0]])
+    found, _, distance, _, _ = escape_edge(0.1, 0.5, triangle, 3, 1.0, 0.0)
+    assert found == 1
+    assert distance == pytest.approx(0.445 / np.hypot(1.0, 0.55))
 
 
 # --- Coulomb friction ------------------------------------------------------------------------

@@ -108,18 +108,36 @@ def test_a_blob_between_closing_walls():
     assert 0.3 < run.area_ratio("squishy")[0] < 0.95
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="two equal 4-point boxes side by side, pushed together at 600 N each, meet "
-    "corner to corner at equal heights: contacts are found for points inside an outline, "
-    "and each corner enters the other box exactly through its corner, so no crossing edge "
-    "pushes them apart and they pass through each other",
+BEYOND_THE_PUSH = (
+    "at 1000 N each (5 g on 20 kg boxes) a corner gets 6.5 cm into the other box (not "
+    "diagnosed; pushing a point that started inside back by its own inward motion as well "
+    "as the capped push-out only brought it to 2.4 cm, and sped up deep-overlap separation "
+    "beyond its limit)"
 )
-def test_two_equal_boxes_pushed_together_stay_apart():
+
+
+@pytest.mark.parametrize(
+    "force",
+    [
+        200.0,
+        600.0,
+        pytest.param(1000.0, marks=pytest.mark.xfail(strict=True, reason=BEYOND_THE_PUSH)),
+    ],
+)
+def test_two_equal_boxes_pushed_together_stay_apart(force):
+    """Two equal 4-point boxes side by side on the floor meet corner to corner at the
+    same heights. A bottom corner that slid into the other box along the floor is
+    nearest to that box's bottom edge, whose normal is square to the way out; it must
+    leave by the side edge facing its own box, or the boxes slide through each other
+    (they did, 0.74 m deep within 50 steps at 600 N). Then every check at rest."""
     bodies = [box("left", (4.5, 0.3 + 1e-3), (0.6, 0.6), **BLOCK),
               box("right", (5.5, 0.3 + 1e-3), (0.6, 0.6), **BLOCK)]  # fmt: skip
-    run, control = _closing_walls(600.0, bodies)
+    run, control = _closing_walls(force, bodies)
     for _ in range(300):
         run.step(control)
         deepest = run.world.health(run.state)["max_penetration"][0]
         assert deepest < 0.006, f"step {run.steps}: a corner is {deepest:.3f} m inside"
+    assert run.centroid("left")[0, 0] < run.centroid("right")[0, 0] - 0.5
+    run.run_until_rest(600, control=control)
+    run.assert_energy_bounded()
+    run.assert_at_rest_and_clean()
