@@ -93,6 +93,43 @@ class Programs(NamedTuple):
     contacts: np.ndarray
 
 
+IMPLICIT_TRAVEL_FRACTION = 0.05
+"""Implicit Euler in a scene with contacts: no point moves more than this fraction of
+the smallest body's size per (piece of a) substep."""
+
+MAX_TRAVEL_PIECES = 64
+"""At most this many pieces per substep (a point at 100 m/s in a 1/30 s substep moves
+3.3 m: a 0.5 m body's tenth in 64 pieces)."""
+
+
+@njit(cache=True, inline="always")
+def smallest_body_size(m: Model) -> float:
+    """m: twice the smallest body's largest rest offset from its centre."""
+    smallest = np.inf
+    for body in range(m.body_point_ranges.shape[0]):
+        largest = 0.0
+        for p in range(m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]):
+            qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
+            largest = max(largest, qx * qx + qy * qy)
+        smallest = min(smallest, 2.0 * np.sqrt(largest))
+    return smallest
+
+
+@njit(cache=True, inline="always")
+def travel_pieces(v: np.ndarray, h: float, travel: float) -> int:
+    """Pieces a substep of h s is cut into so that no point, at its speed in v (P, 2),
+    moves more than `travel` m in one piece."""
+    fastest2 = 0.0
+    for p in range(v.shape[0]):
+        fastest2 = max(fastest2, v[p, 0] * v[p, 0] + v[p, 1] * v[p, 1])
+    pieces = np.sqrt(fastest2) * h / travel
+    if not pieces > 1.0:  # also a NaN speed, or no bodies (travel inf)
+        return 1
+    if not pieces < MAX_TRAVEL_PIECES:
+        return MAX_TRAVEL_PIECES
+    return int(np.ceil(pieces))
+
+
 @njit(cache=True, inline="always")
 def copy_points(destination: np.ndarray, source: np.ndarray) -> None:
     """destination[:] = source for (P, 2) arrays, written as a loop: numba's slice
@@ -115,18 +152,29 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     controls = uncounted(control[w])
     forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
     implicit = programs.integrator == IMPLICIT_EULER
+    travel = smallest_body_size(m) * IMPLICIT_TRAVEL_FRACTION if implicit else 0.0
     for _ in range(substeps):
-        copy_points(start_x, xw)
-        copy_points(start_v, vw)
-        integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, h)
-        if implicit:
-            copy_points(scratch[POSITIONS_BEFORE_CONTACTS], xw)
-        work.contact_counts[w] = resolve_contacts(
-            contacts, xw, start_x, vw, start_v, m, vertices, boxes, loop, start_loop,
-            body_boxes, ints, floats, h,
-        )  # fmt: skip
-        if implicit:
-            spread_contact_corrections(forces, xw, vw, m, scratch, h)
+        # Implicit Euler takes a substep far longer than its stiffest spring period, and
+        # passes contact corrections on through its system linearised at the substep's
+        # end; a body that travels a large part of its size into a collider in one
+        # substep is corrected by more than that linear answer holds (energy gain), so
+        # such a substep runs as several shorter ones.
+        pieces = 1
+        if implicit and contacts.shape[0] > 0:
+            pieces = travel_pieces(vw, h, travel)
+        piece = h / pieces
+        for _ in range(pieces):
+            copy_points(start_x, xw)
+            copy_points(start_v, vw)
+            integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, piece)
+            if implicit:
+                copy_points(scratch[POSITIONS_BEFORE_CONTACTS], xw)
+            work.contact_counts[w] = resolve_contacts(
+                contacts, xw, start_x, vw, start_v, m, vertices, boxes, loop, start_loop,
+                body_boxes, ints, floats, piece,
+            )  # fmt: skip
+            if implicit:
+                spread_contact_corrections(forces, xw, vw, m, scratch, piece)
     # Health after the step, for free (no second call from Python).
     depth = 0.0
     if world_is_finite(xw, vw):

@@ -22,9 +22,10 @@ every step) is not a valid scene and is rejected. The examples are derandomized,
 default run is the same every time. Random (not derandomized) runs of 150 examples find
 more, listed in docs/stability.md: nearly elastic (e ~ 0.95), lightly damped stiff boxes
 whose energy grows at impact beyond the bound; a light stiff blob under implicit Euler
-at one large substep that gains energy in its floor and wall contacts, with no pushes at all (the
-strict xfail below); and a pressure ring whose first inflation exceeds the bound, which
-does not count the pressure's stored energy in the scale it is a fraction of.
+at one large substep that gained energy in its floor and wall contacts, with no pushes
+at all (fixed: implicit Euler now limits how far a point travels per piece of a
+substep; the test below); and a pressure ring whose first inflation exceeds the bound,
+which does not count the pressure's stored energy in the scale it is a fraction of.
 """
 
 from __future__ import annotations
@@ -137,13 +138,11 @@ def test_a_damped_blob_at_one_large_substep_under_random_full_force():
     _random_full_force(body, 1 / 30, 1, "rk4", 0)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="implicit Euler at one 1/30 s substep on a light stiff blob (0.16 kg, k = 2318 "
-    "N/m, 13 points, e = 0.94) thrown at 10 m/s: with no pushes at all its energy rises "
-    "6 J above its lowest within 300 steps (from 13 J; 99 J within 2,000), in its floor and "
-    "wall contacts; at 4 substeps it does not (docs/stability.md)",
-)
+# Found by random runs of this test: implicit Euler at one 1/30 s substep carried this
+# blob 0.17 m (a quarter of its size) into the floor in one substep, and its energy rose
+# 6 J above its lowest within 300 steps (from 13 J; 99 J within 2,000) with no pushes at
+# all. Implicit Euler now cuts a substep into pieces in which no point moves more than
+# 5% of the smallest body's size (world.IMPLICIT_TRAVEL_FRACTION).
 def test_a_light_stiff_blob_thrown_at_a_wall_under_implicit_euler_at_one_large_substep():
     body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 3.26], "mass": 0.158,
             "stiffness": 2318.0, "damping": 6.23, "restitution": 0.94, "friction": 1.37,
