@@ -85,9 +85,22 @@ def test_heavy_boxes_never_nest(speed):
     _check(Run(_drop(speed, HEAVY)))
 
 
-def test_heavy_protected_boxes_never_nest_at_30_m_s():
-    _check(Run(_drop(30.0, {**HEAVY, **PROTECTED})))
+NEAR_30 = (28.0, 29.0, 30.0, 31.0, 32.0)
+"""m/s: a crushing impact's outcome is chaotic in the speed, so a claim at 30 m/s is
+checked at its neighbours too."""
 
 
-def test_heavy_plain_boxes_at_30_m_s_never_nest():
-    _check(Run(_drop(30.0, HEAVY)))
+@pytest.mark.parametrize("speed", NEAR_30)
+def test_heavy_protected_boxes_never_nest_near_30_m_s(speed):
+    _check(Run(_drop(speed, {**HEAVY, **PROTECTED})))
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="the plain 4 kg boxes near 30 m/s: the big box is crushed flat and at 28, 29, 31 "
+    "and 32 m/s a corner is 2.9-4.3 cm in or a box turns inside out (30 m/s itself comes "
+    "through); the protected boxes pass at all five",
+)
+def test_heavy_plain_boxes_never_nest_near_30_m_s():
+    for speed in NEAR_30:
+        _check(Run(_drop(speed, HEAVY)))
