@@ -109,10 +109,11 @@ def test_a_blob_between_closing_walls():
 
 
 BEYOND_THE_PUSH = (
-    "at 1000 N each (5 g on 20 kg boxes) a corner gets 6.5 cm into the other box (not "
-    "diagnosed; pushing a point that started inside back by its own inward motion as well "
-    "as the capped push-out only brought it to 2.4 cm, and sped up deep-overlap separation "
-    "beyond its limit)"
+    "at 1000 N each (5 g on 20 kg boxes) a corner gets 6.5 cm into the other box: the top "
+    "corners meet at nearly equal heights and each crosses the other box's top edge at its "
+    "end by a grazing motion, so it is pushed off that edge by ~0.2 mm instead of out by "
+    "the side edge, and the boxes shear into each other (docs/stability.md: two rules "
+    "tried, each broke another case)"
 )
 
 
