@@ -459,9 +459,9 @@ def edge_contact(px: float, py: float, loop: np.ndarray, n: int, k: int):
 def escape_edge(px: float, py: float, loop: np.ndarray, n: int, ux: float, uy: float):
     """The edge a point with no crossing to go by leaves a polygon through: the closest
     one whose outward normal is within 60 degrees of (ux, uy), the direction from the
-    polygon toward the point's own body (every convex outline has one); else the
-    closest with a positive component along it; else the closest of all. Same returns
-    as `closest_edge`.
+    polygon toward the point's own body (a rectangle or a round outline always has one;
+    a thin triangle may not); else the closest with a positive component along it; else
+    the closest of all. Same returns as `closest_edge`.
 
     Not merely the closest facing edge: an edge nearly along (ux, uy), such as a box's
     bottom edge for a box beside it on the floor, passes right by a corner sliding
