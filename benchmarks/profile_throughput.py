@@ -237,7 +237,8 @@ def main(argv: list[str] | None = None) -> None:
     from env_throughput import machine
 
     version = subprocess.run([py_spy, "--version"], capture_output=True, text=True).stdout
-    print(f"- Command: `python benchmarks/profile_throughput.py {' '.join(argv or sys.argv[1:])}`")
+    command = " ".join(["python benchmarks/profile_throughput.py", *(argv or sys.argv[1:])])
+    print(f"- Command: `{command}`")
     libraries = ", ".join(
         f"{name} {metadata.version(name)}" for name in ("torch", "stable-baselines3")
     )
