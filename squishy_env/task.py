@@ -209,6 +209,18 @@ class DropTask:
         self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
         self._full_observation = config.obs_mode == "full"
         self._step_worlds = step_worlds_in_parallel if self.world.parallel else step_worlds
+        e = self.episodes
+        self._figures = (
+            ("is_success", e.success),
+            ("landing_error", e.landing_error),
+            ("impact_speed", e.impact_speed),
+            ("touched_down", e.touched_down),
+            ("peak_strain", e.peak_strain),
+            ("physics_unstable", e.unstable),
+            ("max_penetration", self.world.penetration),
+        )
+        """The info figures and the (N,) arrays the compiled step writes them to, built
+        once: the single env reads them every step."""
 
     # --- reset ---------------------------------------------------------------------
 
@@ -271,25 +283,13 @@ class DropTask:
         e = self.episodes
         return self._observations.copy(), e.reward.copy(), e.settled | e.unstable
 
-    def _info_arrays(self) -> dict[str, np.ndarray]:
-        e = self.episodes
-        return {
-            "is_success": e.success,
-            "landing_error": e.landing_error,
-            "impact_speed": e.impact_speed,
-            "touched_down": e.touched_down,
-            "peak_strain": e.peak_strain,
-            "physics_unstable": e.unstable,
-            "max_penetration": self.world.penetration,
-        }
-
     def infos(self) -> dict[str, np.ndarray]:
         """Per-world figures of the episode so far, (N,) arrays (copies)."""
-        return {key: value.copy() for key, value in self._info_arrays().items()}
+        return {key: value.copy() for key, value in self._figures}
 
     def info(self, world: int) -> dict[str, Any]:
         """The same figures for world `world` alone, as Python numbers."""
-        return {key: value.item(world) for key, value in self._info_arrays().items()}
+        return {key: value.item(world) for key, value in self._figures}
 
     # --- observation and figures ---------------------------------------------------
 
