@@ -469,7 +469,8 @@ def main(argv: list[str] | None = None) -> None:
     for row in rows:
         print(f"| {' | '.join(row)} |")
     print(f"\nMachine: {machine()}; load average before the run {os.getloadavg()[0]:.2f}.")
-    print(f"Command: `python benchmarks/env_throughput.py {' '.join(sys.argv[1:])}`".rstrip())
+    command = " ".join(["python benchmarks/env_throughput.py", *sys.argv[1:]])
+    print(f"Command: `{command}`")
 
 
 if __name__ == "__main__":
