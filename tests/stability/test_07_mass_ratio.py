@@ -23,8 +23,8 @@ def _stack(light: dict) -> dict:
     return scene(bodies)
 
 
-def test_a_heavy_blob_rolls_off_a_light_one():
-    run = Run(_stack({"shape_stiffness": 6000.0}))
+def _assert_light_blob_comes_back(light: dict) -> None:
+    run = Run(_stack(light))
     run.run(600)
     run.run_until_rest(3000)
     run.assert_energy_bounded()
@@ -32,10 +32,12 @@ def test_a_heavy_blob_rolls_off_a_light_one():
     assert run.area_ratio("light")[0] > 0.9  # it recovered once the load was gone
 
 
+def test_a_heavy_blob_rolls_off_a_light_one():
+    _assert_light_blob_comes_back({"shape_stiffness": 6000.0})
+
+
 @pytest.mark.xfail(
     strict=True, reason="a plain 1 kg ring blob under 100 kg is crushed flat and inverts"
 )
 def test_a_plain_light_blob_survives_a_heavy_one():
-    run = Run(_stack({}))
-    run.run(600)
-    run.assert_at_rest_and_clean()
+    _assert_light_blob_comes_back({})

@@ -28,9 +28,9 @@ OVERLOAD = (
     "100 kg on a blob of shape stiffness 6000 N/m, which resists about 1.5 kN per m of "
     "compression (a 30 kg load dropped 5 cm stops 0.43 m down): the 100 kg load needs more "
     "than the blob's 1 m height, so it is crushed flat against the floor, and with no "
-    "self-contact "
-    "its outline folds through itself and turns inside out. (The 1:100 mass ratio itself "
-    "is carried: the same load on a blob stiff enough for it passes.)"
+    "self-contact its outline folds through itself and turns inside out (self-contact "
+    "alone squeezes it out past the load instead: docs/stability.md). (The 1:100 mass "
+    "ratio itself is carried: the same load on a blob stiff enough for it passes.)"
 )
 
 
@@ -65,7 +65,14 @@ def test_a_blob_under_a_heavy_box(mass, shape_stiffness):
 @pytest.mark.xfail(strict=True, reason=OVERLOAD)
 def test_a_blob_under_a_load_it_cannot_carry():
     run = _blob_under_a_box(100.0, SHAPE_STIFFNESS)  # inversion is checked every step
+    run.assert_energy_bounded()
     run.assert_at_rest_and_clean()
+    # Crushed flat under the load, not squeezed out past it: (a self-contact prototype
+    # kept the outline simple, but the blob came out above the load at 41 m/s.)
+    load = run.state.positions[0, run.outlines[1]]
+    squishy = run.state.positions[0, run.outlines[0]]
+    assert squishy[:, 1].max() <= load[:, 1].min() + 0.01
+    assert np.all((squishy[:, 0] > 4.45) & (squishy[:, 0] < 5.55))  # between the walls
 
 
 def _closing_walls(force: float, bodies: list[dict]) -> tuple[Run, np.ndarray]:

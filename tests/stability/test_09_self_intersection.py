@@ -37,16 +37,18 @@ def _fold_and_release(body: dict) -> Run:
     return run
 
 
-def test_a_folded_blob_with_shape_matching_recovers():
-    run = _fold_and_release(PROTECTED)
+def _assert_recovered(run: Run) -> None:
     run.assert_energy_bounded()
     run.assert_at_rest_and_clean()
     assert run.area_ratio("squishy")[0] == pytest.approx(1.0, abs=0.03)
+
+
+def test_a_folded_blob_with_shape_matching_recovers():
+    _assert_recovered(_fold_and_release(PROTECTED))
 
 
 @pytest.mark.xfail(
     strict=True, reason="without the area floor the fold turns the plain blob inside out"
 )
 def test_a_folded_plain_blob_recovers():
-    run = _fold_and_release({})
-    run.assert_at_rest_and_clean()
+    _assert_recovered(_fold_and_release({}))
