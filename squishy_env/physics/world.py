@@ -93,9 +93,9 @@ class Programs(NamedTuple):
     contacts: np.ndarray
 
 
-IMPLICIT_TRAVEL_FRACTION = 0.05
-"""Implicit Euler in a scene with contacts: no point moves more than this fraction of
-the smallest body's size per (piece of a) substep."""
+TRAVEL_FRACTION = 0.05
+"""In a scene with contacts no point moves more than this fraction of the smallest
+body's size per (piece of a) substep."""
 
 MAX_TRAVEL_PIECES = 64
 """At most this many pieces per substep (a point at 100 m/s in a 1/30 s substep moves
@@ -152,15 +152,15 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     controls = uncounted(control[w])
     forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
     implicit = programs.integrator == IMPLICIT_EULER
-    travel = smallest_body_size(m) * IMPLICIT_TRAVEL_FRACTION if implicit else 0.0
+    travel = smallest_body_size(m) * TRAVEL_FRACTION
     for _ in range(substeps):
-        # Implicit Euler takes a substep far longer than its stiffest spring period, and
-        # passes contact corrections on through its system linearised at the substep's
-        # end; a body that travels a large part of its size into a collider in one
-        # substep is corrected by more than that linear answer holds (energy gain), so
-        # such a substep runs as several shorter ones.
+        # A point that travels a large part of a body's size in one substep is found
+        # deep inside what it hits; the correction that puts it back stores energy in
+        # the springs next to it, more the deeper it went (implicit Euler passes it on
+        # through its system linearised at the substep's end), and a bouncy contact
+        # returns that energy. So such a substep runs as several shorter ones.
         pieces = 1
-        if implicit and contacts.shape[0] > 0:
+        if contacts.shape[0] > 0:
             pieces = travel_pieces(vw, h, travel)
         piece = h / pieces
         for _ in range(pieces):

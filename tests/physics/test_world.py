@@ -16,9 +16,9 @@ from squishy_env.physics.contacts import CONTACT_STAGES
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.world import (
-    IMPLICIT_TRAVEL_FRACTION,
     MAX_TRAVEL_PIECES,
     PARALLEL_MIN_WORLDS,
+    TRAVEL_FRACTION,
     World,
     travel_pieces,
 )
@@ -318,23 +318,22 @@ def test_a_substep_is_cut_so_that_no_point_travels_more_than_the_limit(speed, pi
     assert travel_pieces(v, 1 / 20, 0.1) == min(pieces, MAX_TRAVEL_PIECES)
 
 
-def test_implicit_euler_in_pieces_is_implicit_euler_with_more_substeps():
-    """A blob flying at 30 m/s in an arena under implicit Euler at one 1/60 s substep
-    travels 0.5 m per substep: it is cut into the pieces that keep each to 5% of its
-    1 m size, and agrees bitwise with a run of that many substeps; semi-implicit Euler
-    is never cut (the two runs differ)."""
+@pytest.mark.parametrize("integrator", sorted(INTEGRATORS))
+@pytest.mark.parametrize(("arena", "cut"), [(True, True), (False, False)])
+def test_a_substep_in_pieces_is_that_many_substeps(integrator, arena, cut):
+    """A blob flying at 30 m/s at one 1/60 s substep travels 0.5 m per substep: in a
+    scene with contacts (an arena) it is cut into the pieces that keep each to 5% of
+    its 1 m size, and agrees bitwise with a run of that many substeps; in free space
+    it is not cut (the two runs differ)."""
     blob = H.blob("blob", (2.0, 1.5), velocity=[0.0, -30.0])
-    pieces = int(np.ceil(30.0 / 60.0 / (IMPLICIT_TRAVEL_FRACTION * 1.0)))
+    pieces = int(np.ceil(30.0 / 60.0 / (TRAVEL_FRACTION * 1.0)))
     assert pieces == 10
-    for integrator in ("implicit_euler", "semi_implicit_euler"):
-        spec = H.scene([blob], gravity=[0.0, 0.0], arena={"width": 4.0, "height": 3.0})
-        scene = Scene({**spec, "integrator": integrator, "dt": 1 / 60})
-        model, layout = scene.model()
-        runs = [
-            World(model, layout, scene.effects, scene.integrator, scene.dt, n) for n in (1, pieces)
-        ]
-        states = [world.initial_state() for world in runs]
-        for world, state in zip(runs, states, strict=True):
-            world.step(state)  # 0.5 m of free flight: the blob's bottom stays 0.5 m up
-        same = np.array_equal(states[0].positions, states[1].positions)
-        assert same == (integrator == "implicit_euler"), integrator
+    walls = {"arena": {"width": 4.0, "height": 3.0}} if arena else {}
+    spec = H.scene([blob], gravity=[0.0, 0.0], **walls)
+    scene = Scene({**spec, "integrator": integrator, "dt": 1 / 60})
+    model, layout = scene.model()
+    runs = [World(model, layout, scene.effects, scene.integrator, scene.dt, n) for n in (1, pieces)]
+    states = [world.initial_state() for world in runs]
+    for world, state in zip(runs, states, strict=True):
+        world.step(state)  # 0.5 m of free flight: the blob's bottom stays 0.5 m up
+    assert np.array_equal(states[0].positions, states[1].positions) == cut

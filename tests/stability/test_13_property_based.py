@@ -111,18 +111,11 @@ UNDAMPED_ELASTIC = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 1
                     "friction": 0.0, "radius": 0.5, "points": 6}  # fmt: skip
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="semi-implicit Euler on an undamped, perfectly elastic, frictionless blob "
-    "(k = 50 N/m) pushed at full force: its energy error grows with the modal energy the "
-    "pushes pump in, the contacts return what their corrections store, and once its points "
-    "reach 30-70 m/s the state turns non-finite (docs/stability.md)",
-)
-def test_an_undamped_elastic_blob_under_random_full_force_with_semi_implicit_euler():
-    _random_full_force(UNDAMPED_ELASTIC, 1 / 30, 1, "semi_implicit_euler", 0)
-
-
-@pytest.mark.parametrize("integrator", ["velocity_verlet", "rk4"])
+# Semi-implicit Euler used to fail this one: its points reached 30-70 m/s, moved a large
+# part of the blob's size per substep, the contacts returned (e = 1) what their
+# corrections stored, and the state turned non-finite at step ~1600. Every integrator
+# now cuts such a substep into pieces (world.TRAVEL_FRACTION).
+@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "velocity_verlet", "rk4"])
 def test_an_undamped_elastic_blob_under_random_full_force(integrator):
     _random_full_force(UNDAMPED_ELASTIC, 1 / 30, 1, integrator, 0)
 
@@ -142,7 +135,7 @@ def test_a_damped_blob_at_one_large_substep_under_random_full_force():
 # blob 0.17 m (a quarter of its size) into the floor in one substep, and its energy rose
 # 6 J above its lowest within 300 steps (from 13 J; 99 J within 2,000) with no pushes at
 # all. Implicit Euler now cuts a substep into pieces in which no point moves more than
-# 5% of the smallest body's size (world.IMPLICIT_TRAVEL_FRACTION).
+# 5% of the smallest body's size (world.TRAVEL_FRACTION).
 def test_a_light_stiff_blob_thrown_at_a_wall_under_implicit_euler_at_one_large_substep():
     body = {"name": "squishy", "builder": "ring_blob", "center": [5.0, 3.26], "mass": 0.158,
             "stiffness": 2318.0, "damping": 6.23, "restitution": 0.94, "friction": 1.37,
