@@ -55,7 +55,7 @@ from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.model import Layout, point_mass_model
 from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.state import State
-from squishy_env.physics.world import World
+from squishy_env.physics.world import TRAVEL_FRACTION, World, smallest_body_size, travel_pieces
 
 FRAME = 1.0 / 60.0
 """s: one `World.step` (the env's frame)."""
@@ -173,6 +173,23 @@ def blob_spec(integrator: str, substeps: int, impact: bool = False) -> dict:
         speed = math.sqrt(IMPACT_SPEED**2 - 2 * GRAVITY * 0.5)
         spec["bodies"][0]["velocity"] = [0.0, -speed]
     return spec
+
+
+def cut_substeps(spec: dict, speed: float) -> str:
+    """Where the step cuts the substeps of `spec`'s scene into pieces (F12) for a point
+    moving at `speed` m/s: 'n substeps into k pieces' for each count of SUBSTEPS cut."""
+    world = build_world(spec)
+    travel = smallest_body_size(world.model) * TRAVEL_FRACTION
+    fastest = np.array([[0.0, speed]])
+    cuts = [(n, travel_pieces(fastest, FRAME / n, travel)) for n in SUBSTEPS]
+    return ", ".join(f"{n} into {k}" for n, k in cuts if k > 1) or "none"
+
+
+def landing_speed(spec: dict) -> float:
+    """m/s: the speed at which the lowest point of `spec`'s scene, released at rest,
+    reaches height 0 (the floor's top in the bounce and blob scenes)."""
+    drop = build_world(spec).initial_state().positions[0, :, 1].min()
+    return math.sqrt(2.0 * GRAVITY * drop)
 
 
 def mechanical_energy(world: World, positions: np.ndarray, velocities: np.ndarray) -> float:
@@ -1110,6 +1127,20 @@ def report(
         "large steps (k/m = 1e6 per kg, 1 substep) held the contact stage's push-out in "
         "the springs next to the contact, and the blob came to rest a few cm squashed "
         "with strain energy locked in; now it rests at its own height, within 1 mm.",
+        "",
+        "**Fast substeps run in pieces.** The bounce and blob scenes have contacts, so "
+        "their step cuts a substep in which a point would travel more than "
+        f"{TRAVEL_FRACTION:.0%} of the smallest body's size into as many equal pieces as "
+        "keep it within that (F12 in docs/stability.md), as it does in every scene users "
+        f"build: the box lands at {landing_speed(bounce_spec('rk4', 1)):.1f} m/s (substeps "
+        f"cut: {cut_substeps(bounce_spec('rk4', 1), landing_speed(bounce_spec('rk4', 1)))}), "
+        f"the blob at {landing_speed(blob_spec('rk4', 1)):.1f} m/s "
+        f"({cut_substeps(blob_spec('rk4', 1), landing_speed(blob_spec('rk4', 1)))}; the "
+        f"same at its {IMPACT_SPEED:g} m/s impact), so those rows are not fixed steps "
+        "around the impact. The pieces keep Verlet and RK4 from gaining energy at the "
+        "impact at 2 to 4 substeps; semi-implicit Euler, whose velocity runs half a "
+        "substep ahead of its position, gains energy from the changing step where "
+        "omega h is above 1 (the box at 2 substeps, which `Scene.build` runs at 4).",
         "",
         f"## Single spring oscillator (k/m = {SPRING_K:g} per kg, omega = "
         f"{math.sqrt(SPRING_K):g} rad/s, {PERIODS} periods)",
