@@ -119,8 +119,9 @@ BEYOND_THE_PUSH = (
     "at 1000 N each (5 g on 20 kg boxes) a corner gets 6.5 cm into the other box: the top "
     "corners meet at nearly equal heights and each crosses the other box's top edge at its "
     "end by a grazing motion, so it is pushed off that edge by ~0.2 mm instead of out by "
-    "the side edge, and the boxes shear into each other (docs/stability.md: two rules "
-    "tried, each broke another case)"
+    "the side edge, and the boxes shear into each other with every corner on an edge of "
+    "the other box: edges pass through edges, which needs edge-edge contacts "
+    "(docs/stability.md: three rules tried, each broke this or another case)"
 )
 
 
