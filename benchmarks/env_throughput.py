@@ -21,6 +21,7 @@ optional installs: `pip install "gymnasium[box2d]" pymunk`; a missing one prints
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import os
 import platform
 import statistics
@@ -88,9 +89,9 @@ def interleaved_rates(
     return [statistics.median(r) for r in rates], ratios
 
 
-def single_env_runner(env_id: str, seconds: float) -> Callable[[], float] | None:
-    """A block runner of `gym.make(env_id)` with random actions (None if the env is
-    not installed)."""
+def single_env_step(env_id: str) -> Callable[[], None] | None:
+    """A function that steps `gym.make(env_id)` once with a random action (resetting at
+    an episode's end), after 200 warm-up steps; None if the env is not installed."""
     try:
         env = gym.make(env_id)
     except Exception:  # an optional peer that is not installed
@@ -108,7 +109,14 @@ def single_env_runner(env_id: str, seconds: float) -> Callable[[], float] | None
 
     for _ in range(200):
         step()
-    return block_runner(step, 1, seconds)
+    return step
+
+
+def single_env_runner(env_id: str, seconds: float) -> Callable[[], float] | None:
+    """A block runner of `gym.make(env_id)` with random actions (None if the env is
+    not installed)."""
+    step = single_env_step(env_id)
+    return None if step is None else block_runner(step, 1, seconds)
 
 
 def single_env_split(repeats: int, steps: int = 100) -> tuple[float, float, float, float]:
@@ -177,8 +185,8 @@ def physics_by_stage(repeats: int, steps: int = 200) -> list[tuple[str, float]]:
 # --- vector envs ------------------------------------------------------------------------
 
 
-def vector_runner(envs: gym.vector.VectorEnv, seconds: float) -> Callable[[], float]:
-    """A block runner of `envs` with random actions, in env-steps/s."""
+def vector_env_step(envs: gym.vector.VectorEnv) -> Callable[[], None]:
+    """A function that steps `envs` once with random actions, after 20 warm-up steps."""
     envs.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = rng.uniform(-1, 1, (64, *envs.action_space.shape)).astype(np.float32)
@@ -190,7 +198,12 @@ def vector_runner(envs: gym.vector.VectorEnv, seconds: float) -> Callable[[], fl
 
     for _ in range(20):
         step()
-    return block_runner(step, envs.num_envs, seconds)
+    return step
+
+
+def vector_runner(envs: gym.vector.VectorEnv, seconds: float) -> Callable[[], float]:
+    """A block runner of `envs` with random actions, in env-steps/s."""
+    return block_runner(vector_env_step(envs), envs.num_envs, seconds)
 
 
 # --- physics vs pymunk -----------------------------------------------------------------
@@ -265,17 +278,31 @@ def pymunk_point_substeps(repeats: int, seconds: float) -> float | None:
 # --- PPO time split ------------------------------------------------------------------------
 
 
-def ppo_env_share(timesteps: int) -> float | None:
-    """Fraction of PPO's wall time spent stepping and resetting the env."""
-    try:
-        from stable_baselines3 import PPO
-        from stable_baselines3.common.vec_env import VecEnvWrapper, VecNormalize
-    except ImportError:
-        return None
+def default_ppo(wrap: Callable | None = None):
+    """PPO as the default training run sets it up (configs/ppo_squishydrop.yaml: the
+    native vector env, VecMonitor, VecNormalize), the VecEnv passed through `wrap`
+    before VecNormalize. Needs stable-baselines3."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
     from agents.config import load_config
     from agents.train_ppo import make_vec_env, policy_kwargs
 
     config = load_config("configs/ppo_squishydrop.yaml")
+    venv = make_vec_env(config, config.n_envs, config.seed)
+    env = VecNormalize(venv if wrap is None else wrap(venv), gamma=config.ppo.gamma)
+    return PPO(
+        config.policy, env, seed=0, device="cpu", policy_kwargs=policy_kwargs(config),
+        **dataclasses.asdict(config.ppo),
+    )  # fmt: skip
+
+
+def ppo_env_share(timesteps: int) -> float | None:
+    """Fraction of PPO's wall time spent stepping and resetting the env."""
+    try:
+        from stable_baselines3.common.vec_env import VecEnvWrapper
+    except ImportError:
+        return None
 
     class Timed(VecEnvWrapper):
         def __init__(self, venv) -> None:
@@ -299,14 +326,14 @@ def ppo_env_share(timesteps: int) -> float | None:
             self.venv.step_async(actions)
             self.seconds += time.perf_counter() - start
 
-    timed = Timed(make_vec_env(config, config.n_envs, config.seed))
-    env = VecNormalize(timed, gamma=config.ppo.gamma)
-    import dataclasses
+    timed: Timed | None = None
 
-    model = PPO(
-        config.policy, env, seed=0, device="cpu", policy_kwargs=policy_kwargs(config),
-        **dataclasses.asdict(config.ppo),
-    )  # fmt: skip
+    def time_the_env(venv) -> Timed:
+        nonlocal timed
+        timed = Timed(venv)
+        return timed
+
+    model = default_ppo(time_the_env)
     start = time.perf_counter()
     model.learn(timesteps)
     total = time.perf_counter() - start

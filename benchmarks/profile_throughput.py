@@ -22,7 +22,6 @@ from __future__ import annotations
 import argparse
 import ast
 import collections
-import dataclasses
 import inspect
 import os
 import shutil
@@ -58,55 +57,25 @@ def repeat_for(step: Callable[[], None], seconds: float) -> None:
 
 def run_workload(name: str, seconds: float, ppo_timesteps: int) -> None:
     import gymnasium as gym
-    import numpy as np
+    from env_throughput import default_ppo, single_env_step, vector_env_step
 
     import squishy_env  # noqa: F401  (registers SquishyDrop-v0)
 
     if name == "ppo":
-        from stable_baselines3 import PPO
-        from stable_baselines3.common.vec_env import VecNormalize
-
-        from agents.config import load_config
-        from agents.train_ppo import make_vec_env, policy_kwargs
-
-        config = load_config("configs/ppo_squishydrop.yaml")
-        env = VecNormalize(make_vec_env(config, config.n_envs, config.seed), gamma=config.ppo.gamma)
-        model = PPO(
-            config.policy, env, seed=0, device="cpu", policy_kwargs=policy_kwargs(config),
-            **dataclasses.asdict(config.ppo),
-        )  # fmt: skip
-        model.learn(config.ppo.n_steps * config.n_envs)  # warm-up: one rollout and update
+        model = default_ppo()
+        warm_up = model.n_steps * model.n_envs  # one rollout and update
+        model.learn(warm_up)
         profiled_loop(lambda: model.learn(ppo_timesteps, reset_num_timesteps=False))
         return
-    rng = np.random.default_rng(0)
     if name == "single":
-        env = gym.make("SquishyDrop-v0")
-        env.reset(seed=0)
-        actions = rng.uniform(-1, 1, (1000, *env.action_space.shape)).astype(np.float32)
-        counter = [0]
-
-        def step() -> None:
-            _, _, terminated, truncated, _ = env.step(actions[counter[0] % 1000])
-            counter[0] += 1
-            if terminated or truncated:
-                env.reset()
-
+        step = single_env_step("SquishyDrop-v0")
     else:
         worlds = int(name.removeprefix("sync").removeprefix("native"))
         if name.startswith("sync"):
             envs = gym.vector.SyncVectorEnv([lambda: gym.make("SquishyDrop-v0")] * worlds)
         else:
             envs = gym.make_vec("SquishyDrop-v0", num_envs=worlds)
-        envs.reset(seed=0)
-        actions = rng.uniform(-1, 1, (64, *envs.action_space.shape)).astype(np.float32)
-        counter = [0]
-
-        def step() -> None:
-            envs.step(actions[counter[0] % 64])
-            counter[0] += 1
-
-    for _ in range(200):
-        step()
+        step = vector_env_step(envs)
     profiled_loop(lambda: repeat_for(step, seconds))
 
 
