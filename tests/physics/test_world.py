@@ -305,7 +305,7 @@ def test_a_state_that_is_not_c_contiguous_float64_is_rejected():
         world.step(type(state)(state.positions, state.velocities.astype(np.float32)))
 
 
-# --- implicit Euler's travel pieces ---------------------------------------------------------
+# --- travel pieces ---------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize(
