@@ -55,7 +55,7 @@ from squishy_env.physics.integrators import INTEGRATORS
 from squishy_env.physics.model import Layout, point_mass_model
 from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.state import State
-from squishy_env.physics.world import TRAVEL_FRACTION, World, smallest_body_size, travel_pieces
+from squishy_env.physics.world import TRAVEL_FRACTION, World, travel_pieces
 
 FRAME = 1.0 / 60.0
 """s: one `World.step` (the env's frame)."""
@@ -178,8 +178,7 @@ def blob_spec(integrator: str, substeps: int, impact: bool = False) -> dict:
 def cut_substeps(spec: dict, speed: float) -> str:
     """Where the step cuts the substeps of `spec`'s scene into pieces (F12) for a point
     moving at `speed` m/s: 'n substeps into k pieces' for each count of SUBSTEPS cut."""
-    world = build_world(spec)
-    travel = smallest_body_size(world.model) * TRAVEL_FRACTION
+    travel = build_world(spec).programs.travel
     fastest = np.array([[0.0, speed]])
     cuts = [(n, travel_pieces(fastest, FRAME / n, travel)) for n in SUBSTEPS]
     return ", ".join(f"{n} into {k}" for n, k in cuts if k > 1) or "none"

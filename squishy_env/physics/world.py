@@ -91,6 +91,9 @@ class Programs(NamedTuple):
     forces: np.ndarray
     integrator: int
     contacts: np.ndarray
+    travel: float
+    """m: in a scene with contacts, the most a point may move in one piece of a substep
+    (TRAVEL_FRACTION of the smallest body's size; see `travel_pieces`)."""
 
 
 TRAVEL_FRACTION = 0.05
@@ -102,17 +105,13 @@ MAX_TRAVEL_PIECES = 64
 3.3 m: a 0.5 m body's tenth in 64 pieces)."""
 
 
-@njit(cache=True, inline="always")
 def smallest_body_size(m: Model) -> float:
-    """m: twice the smallest body's largest rest offset from its centre."""
-    smallest = np.inf
-    for body in range(m.body_point_ranges.shape[0]):
-        largest = 0.0
-        for p in range(m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]):
-            qx, qy = m.point_rest_offsets[p, 0], m.point_rest_offsets[p, 1]
-            largest = max(largest, qx * qx + qy * qy)
-        smallest = min(smallest, 2.0 * np.sqrt(largest))
-    return smallest
+    """m: twice the smallest body's largest rest offset from its centre (inf with no
+    bodies)."""
+    q = m.point_rest_offsets
+    sizes = [2.0 * np.sqrt((q[a:b, 0] * q[a:b, 0] + q[a:b, 1] * q[a:b, 1]).max(initial=0.0))
+             for a, b in m.body_point_ranges]  # fmt: skip
+    return min(sizes, default=np.inf)
 
 
 @njit(cache=True, inline="always")
@@ -152,7 +151,6 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     controls = uncounted(control[w])
     forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
     implicit = programs.integrator == IMPLICIT_EULER
-    travel = smallest_body_size(m) * TRAVEL_FRACTION
     for _ in range(substeps):
         # A point that travels a large part of a body's size in one substep is found
         # deep inside what it hits; the correction that puts it back stores energy in
@@ -161,7 +159,7 @@ def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
         # returns that energy. So such a substep runs as several shorter ones.
         pieces = 1
         if contacts.shape[0] > 0:
-            pieces = travel_pieces(vw, h, travel)
+            pieces = travel_pieces(vw, h, programs.travel)
         piece = h / pieces
         for _ in range(pieces):
             copy_points(start_x, xw)
@@ -268,9 +266,12 @@ def unpacked_workspace(floats, ints, table) -> Workspace:
 
 
 @njit(cache=True, inline="always")
-def unpacked_programs(ints, table) -> Programs:
+def unpacked_programs(floats, ints, table) -> Programs:
     """`Programs` from a world's packed buffers, as `unpacked_model`."""
-    return Programs(vector(ints, table, 0), scalar(ints, table, 1), vector(ints, table, 2))
+    return Programs(
+        vector(ints, table, 0), scalar(ints, table, 1), vector(ints, table, 2),
+        scalar(floats, table, 3),
+    )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
@@ -279,7 +280,7 @@ def step_inputs(buffers):
     `packing`), every array an uncounted view of them."""
     floats, ints, table = uncounted(buffers[0]), uncounted(buffers[1]), buffers[3]
     return (
-        unpacked_programs(ints, table),
+        unpacked_programs(floats, ints, table),
         unpacked_model(floats, ints, table),
         unpacked_workspace(floats, ints, table),
     )
@@ -360,6 +361,7 @@ class World:
             forces=np.array([FORCE_STAGES[e] for e in force_names], dtype=np.int64),
             integrator=integrator_code(integrator),
             contacts=np.array([CONTACT_STAGES[e] for e in contact_names], dtype=np.int64),
+            travel=smallest_body_size(model) * TRAVEL_FRACTION,
         )
         self.stages: tuple[str, ...] = (*force_names, integrator, *contact_names)
         """The stages one substep runs, in order."""
