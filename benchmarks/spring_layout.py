@@ -4,12 +4,13 @@
 
 The spring stage is half of a default substep (docs/profile.md). The step keeps each
 world's points together, (worlds, points, 2), and runs `forces.add_spring_forces` once
-per world: one spring at a time, no vector instructions. This times that stage over
-a batch of the default blob against a kernel that holds the same numbers as
-(points, 2, worlds) and runs each spring for every world in its inner loop, which
-LLVM compiles to vector instructions (4 worlds per instruction with AVX2). Both run
-on one thread, over the same perturbed positions and velocities; the forces agree to
-rounding. Prints the median ns per world per evaluation of all the blob's springs.
+per world (here `accumulate_forces` with a program of springs alone): one spring at a
+time, no vector instructions. This times that stage over a batch of the default blob
+against a kernel that holds the same numbers as (points, 2, worlds) and runs each
+spring for every world in its inner loop, which LLVM compiles to vector instructions
+(4 worlds per instruction with AVX2). Both run on one thread, over the same perturbed
+positions and velocities; the forces agree to rounding. Prints the median ns per world
+per evaluation of all the blob's springs.
 """
 
 from __future__ import annotations
@@ -22,18 +23,17 @@ import numpy as np
 from numba import njit
 
 from squishy_env.physics import load_scene
-from squishy_env.physics.forces import MIN_SPRING_LENGTH, add_spring_forces
+from squishy_env.physics.forces import MIN_SPRING_LENGTH, SPRINGS, accumulate_forces
 from squishy_env.physics.model import Model
+
+SPRINGS_ONLY = np.array([SPRINGS], dtype=np.int64)
 
 
 @njit(cache=True)
 def springs_world_by_world(x: np.ndarray, v: np.ndarray, f: np.ndarray, m: Model) -> None:
-    """The step's layout: f (worlds, P, 2) zeroed, then the spring stage per world."""
+    """The step's layout and code: the force program of springs alone, per world."""
     for w in range(x.shape[0]):
-        for p in range(f.shape[1]):  # zeroed as `accumulate_forces` does
-            f[w, p, 0] = 0.0
-            f[w, p, 1] = 0.0
-        add_spring_forces(x[w], v[w], f[w], m)
+        accumulate_forces(SPRINGS_ONLY, x[w], v[w], x[w], f[w], m)  # no control read
 
 
 @njit(cache=True)
