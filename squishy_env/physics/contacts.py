@@ -12,6 +12,11 @@ constraint C = (x_p - (1 - t) x_i - t x_j) . n has gradient (n, -(1 - t) n, -t n
 so its effective inverse mass is w = w_p + (1 - t)^2 w_i + t^2 w_j. Static colliders
 have infinite mass: their w_i = w_j = 0. Each contact is recorded so that the
 friction stage can cap its tangential impulse at mu times the normal one (Coulomb).
+
+Between bodies the point may also be the midpoint of an outline edge (p, q), the point
+(1 - s) x_p + s x_q with s = 1/2: it catches an edge passing through an edge with every
+vertex outside. All of the above then holds with x_p replaced by that point and w_p by
+(1 - s)^2 w_p + s^2 w_q.
 """
 
 from __future__ import annotations
@@ -46,8 +51,8 @@ full at once: a shallow penetration that a load keeps in (a corner resting on a 
 is cleared rather than left to settle where the capped push-out just matches the load."""
 
 # Columns of a contact record.
-C_POINT, C_EDGE_A, C_EDGE_B = 0, 1, 2
-C_T, C_NX, C_NY, C_IMPULSE, C_FRICTION, C_WEIGHT, C_DEPTH = 0, 1, 2, 3, 4, 5, 6
+C_POINT, C_POINT_B, C_EDGE_A, C_EDGE_B = 0, 1, 2, 3
+C_T, C_NX, C_NY, C_IMPULSE, C_FRICTION, C_WEIGHT, C_DEPTH, C_S = 0, 1, 2, 3, 4, 5, 6, 7
 
 
 class ContactBuffers(NamedTuple):
@@ -60,10 +65,11 @@ class ContactBuffers(NamedTuple):
     body_boxes: np.ndarray
     """(xmin, ymin, xmax, ymax) of each body, m, shape (worlds, B, 4)."""
     ints: np.ndarray
-    """(point, edge point a, edge point b; -1 for static), shape (worlds, K, 3), int64."""
+    """(point p, point q, edge point i, edge point j; -1 for none or static), shape
+    (worlds, K, 4), int64."""
     floats: np.ndarray
-    """(t, nx, ny, normal impulse N s, friction, inverse mass 1/kg, depth m),
-    shape (worlds, K, 7)."""
+    """(t, nx, ny, normal impulse N s, friction, inverse mass 1/kg, depth m, s),
+    shape (worlds, K, 8)."""
     counts: np.ndarray
     """Contacts recorded this substep, shape (worlds,), int64."""
 
@@ -73,13 +79,13 @@ def contact_buffers(model: Model, num_worlds: int) -> ContactBuffers:
     loop_sizes = np.diff(model.body_outline_ranges, axis=1).ravel()
     static_sizes = np.diff(model.static_ranges, axis=1).ravel()
     longest = int(max([1, *loop_sizes, *static_sizes]))
-    capacity = 4 * len(model.outline_points) + 8
+    capacity = 6 * len(model.outline_points) + 8
     return ContactBuffers(
         loops=np.zeros((num_worlds, longest, 2)),
         start_loops=np.zeros((num_worlds, longest, 2)),
         body_boxes=np.zeros((num_worlds, model.num_bodies, 4)),
-        ints=np.zeros((num_worlds, capacity, 3), dtype=np.int64),
-        floats=np.zeros((num_worlds, capacity, 7)),
+        ints=np.zeros((num_worlds, capacity, 4), dtype=np.int64),
+        floats=np.zeros((num_worlds, capacity, 8)),
         counts=np.zeros(num_worlds, dtype=np.int64),
     )
 
@@ -149,10 +155,17 @@ def closest_edge(px: float, py: float, loop: np.ndarray, n: int):
 
 
 @njit(cache=True)
-def relative_normal_velocity(v, p, i, j, t, nx, ny) -> float:
-    """(v_p - (1 - t) v_i - t v_j) . n, m/s; negative while the point approaches.
-    p = -1 is a static vertex (at rest); i = j = -1 a static edge."""
-    vrel_x, vrel_y = (v[p, 0], v[p, 1]) if p >= 0 else (0.0, 0.0)
+def relative_normal_velocity(v, p, q, s, i, j, t, nx, ny) -> float:
+    """((1 - s) v_p + s v_q - (1 - t) v_i - t v_j) . n, m/s; negative while the point
+    approaches. q = -1 for a vertex p (s = 0); p = q = -1 is a static vertex (at rest),
+    i = j = -1 a static edge."""
+    vrel_x, vrel_y = 0.0, 0.0
+    if p >= 0:
+        vrel_x += (1.0 - s) * v[p, 0]
+        vrel_y += (1.0 - s) * v[p, 1]
+    if q >= 0:
+        vrel_x += s * v[q, 0]
+        vrel_y += s * v[q, 1]
     if i >= 0:
         vrel_x -= (1.0 - t) * v[i, 0] + t * v[j, 0]
         vrel_y -= (1.0 - t) * v[i, 1] + t * v[j, 1]
@@ -166,6 +179,8 @@ def resolve_contact(
     v_start: np.ndarray,
     m: Model,
     p: int,
+    q: int,
+    s: float,
     i: int,
     j: int,
     t: float,
@@ -174,26 +189,34 @@ def resolve_contact(
     depth: float,
     restitution: float,
 ) -> tuple[float, float]:
-    """Push point p out along n and edge (i, j) in, then apply the normal impulse.
+    """Push the point (1 - s) x_p + s x_q out along n and edge (i, j) in, then apply
+    the normal impulse.
 
-    i = j = -1 means a static edge, p = -1 a static vertex (the edge is then a body's,
-    pushed off the vertex). The bounce is restitution times the approach speed
+    The point is a vertex p when q = -1 (s = 0), a point of the other body's edge
+    (p, q) for an edge-edge contact; p = q = -1 is a static vertex, i = j = -1 a static
+    edge. The bounce is restitution times the approach speed
     at the start of the substep (`v_start`), as in Box2D: the speed the substep's own
     forces added is not an impact, so a resting contact carrying a heavy load does not
     bounce; nor is speed the substep's forces took away (the bounce is restitution times
     the slower of the two approach speeds). Returns (normal impulse N s, inverse mass 1/kg).
     """
-    wp = m.point_inverse_masses[p] if p >= 0 else 0.0
+    wp = m.point_inverse_masses[p] * (1.0 - s) ** 2 if p >= 0 else 0.0
+    wq = m.point_inverse_masses[q] * s**2 if q >= 0 else 0.0
     wi = m.point_inverse_masses[i] * (1.0 - t) ** 2 if i >= 0 else 0.0
     wj = m.point_inverse_masses[j] * t**2 if j >= 0 else 0.0
-    weight = wp + wi + wj
+    weight = wp + wq + wi + wj
     if weight == 0.0:
         return 0.0, 0.0
     # Positional correction: the constraint moves by lam * weight = depth.
     lam = (depth + CONTACT_SKIN) / weight
     if p >= 0:
-        x[p, 0] += wp * lam * nx
-        x[p, 1] += wp * lam * ny
+        scale_p = m.point_inverse_masses[p] * (1.0 - s) * lam
+        x[p, 0] += scale_p * nx
+        x[p, 1] += scale_p * ny
+    if q >= 0:
+        scale_q = m.point_inverse_masses[q] * s * lam
+        x[q, 0] += scale_q * nx
+        x[q, 1] += scale_q * ny
     if i >= 0:
         scale_i = m.point_inverse_masses[i] * (1.0 - t) * lam
         scale_j = m.point_inverse_masses[j] * t * lam
@@ -201,16 +224,16 @@ def resolve_contact(
         x[i, 1] -= scale_i * ny
         x[j, 0] -= scale_j * nx
         x[j, 1] -= scale_j * ny
-    approach = relative_normal_velocity(v, p, i, j, t, nx, ny)
+    approach = relative_normal_velocity(v, p, q, s, i, j, t, nx, ny)
     if approach >= 0.0:
         return 0.0, weight
     # The impact speed is the approach at the substep's start, or the approach now if
     # that is slower: forces that slowed the point during the substep (a spring pulling
     # it back) must not be bounced back as if they had not, or e = 1 makes energy.
-    impact = min(-relative_normal_velocity(v_start, p, i, j, t, nx, ny), -approach)
+    impact = min(-relative_normal_velocity(v_start, p, q, s, i, j, t, nx, ny), -approach)
     bounce = restitution * impact if impact > m.restitution_threshold else 0.0
     impulse = (bounce - approach) / weight
-    apply_impulse(v, m.point_inverse_masses, p, i, j, t, impulse * nx, impulse * ny)
+    apply_impulse(v, m.point_inverse_masses, p, q, s, i, j, t, impulse * nx, impulse * ny)
     return impulse, weight
 
 
@@ -219,17 +242,22 @@ def apply_impulse(
     v: np.ndarray,
     inverse_masses: np.ndarray,
     p: int,
+    q: int,
+    s: float,
     i: int,
     j: int,
     t: float,
     jx: float,
     jy: float,
 ) -> None:
-    """Impulse (jx, jy) on point p, and its opposite on the edge (i, j) at t (p = -1:
-    a static vertex, i = j = -1: a static edge; neither moves)."""
+    """Impulse (jx, jy) on the point (1 - s) x_p + s x_q, and its opposite on the edge
+    (i, j) at t (-1: a static vertex or edge, or no second point; none of them moves)."""
     if p >= 0:
-        v[p, 0] += inverse_masses[p] * jx
-        v[p, 1] += inverse_masses[p] * jy
+        v[p, 0] += inverse_masses[p] * (1.0 - s) * jx
+        v[p, 1] += inverse_masses[p] * (1.0 - s) * jy
+    if q >= 0:
+        v[q, 0] += inverse_masses[q] * s * jx
+        v[q, 1] += inverse_masses[q] * s * jy
     if i >= 0:
         v[i, 0] -= inverse_masses[i] * (1.0 - t) * jx
         v[i, 1] -= inverse_masses[i] * (1.0 - t) * jy
@@ -239,16 +267,17 @@ def apply_impulse(
 
 @njit(cache=True)
 def record_contact(
-    ints, floats, count, p, i, j, t, nx, ny, impulse, friction, weight, depth
+    ints, floats, count, p, q, s, i, j, t, nx, ny, impulse, friction, weight, depth
 ) -> int:
     """Append a contact for the friction stage; returns the new count. A full buffer
     drops the record (friction for that contact is skipped, the contact itself is not)."""
     if count >= ints.shape[0]:
         return count
-    ints[count, C_POINT], ints[count, C_EDGE_A], ints[count, C_EDGE_B] = p, i, j
+    ints[count, C_POINT], ints[count, C_POINT_B] = p, q
+    ints[count, C_EDGE_A], ints[count, C_EDGE_B] = i, j
     floats[count, C_T], floats[count, C_NX], floats[count, C_NY] = t, nx, ny
     floats[count, C_IMPULSE], floats[count, C_FRICTION] = impulse, friction
-    floats[count, C_WEIGHT], floats[count, C_DEPTH] = weight, depth
+    floats[count, C_WEIGHT], floats[count, C_DEPTH], floats[count, C_S] = weight, depth, s
     return count + 1
 
 
@@ -530,11 +559,12 @@ def collide_static(
                 restitution = max(m.body_restitution[body], m.static_restitution[c])
                 friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
                 impulse, weight = resolve_contact(
-                    x, v, v_start, m, p, -1, -1, t, nx, ny, depth, restitution
+                    x, v, v_start, m, p, -1, 0.0, -1, -1, t, nx, ny, depth, restitution
                 )
                 count = record_contact(
-                    ints, floats, count, p, -1, -1, t, nx, ny, impulse, friction, weight, depth
-                )
+                    ints, floats, count, p, -1, 0.0, -1, -1, t, nx, ny, impulse, friction,
+                    weight, depth,
+                )  # fmt: skip
     count = collide_static_vertices(
         x, x_start, v, v_start, m, vertices, boxes, loop, start_loop, body_boxes, ints, floats,
         count,
@@ -579,11 +609,12 @@ def collide_static_vertices(
                 restitution = max(m.body_restitution[body], m.static_restitution[c])
                 friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
                 impulse, weight = resolve_contact(
-                    x, v, v_start, m, -1, i, j, t, nx, ny, depth, restitution
+                    x, v, v_start, m, -1, -1, 0.0, i, j, t, nx, ny, depth, restitution
                 )
                 count = record_contact(
-                    ints, floats, count, -1, i, j, t, nx, ny, impulse, friction, weight, depth
-                )
+                    ints, floats, count, -1, -1, 0.0, i, j, t, nx, ny, impulse, friction,
+                    weight, depth,
+                )  # fmt: skip
                 for r, kr in ((i, edge), (j, (edge + 1) % n)):
                     loop[kr, 0] = x[r, 0]
                     loop[kr, 1] = x[r, 1]
@@ -591,11 +622,20 @@ def collide_static_vertices(
 
 
 @njit(cache=True)
+def point_on_edge(x: np.ndarray, p: int, q: int, s: float) -> tuple[float, float]:
+    """(1 - s) x_p + s x_q, m; x_p alone when q = -1."""
+    if q < 0:
+        return x[p, 0], x[p, 1]
+    return (1.0 - s) * x[p, 0] + s * x[q, 0], (1.0 - s) * x[p, 1] + s * x[q, 1]
+
+
+@njit(cache=True)
 def collide_bodies(
     x, x_start, v, v_start, m: Model, loop, start_loop, boxes, ints, floats, count: int, h: float
 ) -> int:
     """Every outline point of one body against the outline of every other body
-    whose box holds it, both ways round for each pair.
+    whose box holds it, both ways round for each pair; then every outline edge's
+    midpoint the same way.
 
     A point found inside leaves by the edge it crossed during the substep, found from
     the motion of the point and of the edge (`crossed_moving_edge`), not by the closest
@@ -603,52 +643,71 @@ def collide_bodies(
     the far side. A point that crossed no edge (it started the substep inside) leaves by
     `escape_edge`, by MAX_PUSH_OUT_SPEED * h per substep if it is deeper than
     PUSH_OUT_FREE_DEPTH.
+
+    Edge midpoints catch an edge passing through an edge with all four ends outside
+    (two equal boxes pushed together, whose corners slide past each other a fraction
+    of a millimetre apart): a midpoint that crossed an edge of the other body is pushed
+    back with its edge's two ends (the contact point (x_p + x_q) / 2). They run after
+    every vertex, which are the better contacts where both see the same overlap, and
+    only with a crossing: the middle of a chord resting across a round body's outline
+    lies inside it without anything being wrong.
     """
     num_bodies = m.body_outline_ranges.shape[0]
     push_cap = MAX_PUSH_OUT_SPEED * h
-    compute_body_boxes(x, m, boxes)
-    for target in range(num_bodies):
-        t_start = m.body_outline_ranges[target, 0]
-        for body in range(num_bodies):
-            if body == target or not boxes_overlap(boxes, body, target):
-                continue
-            n = gather_outline(x, m, target, loop)
-            gather_outline(x_start, m, target, start_loop)
-            # From the target's centre toward the body's: the sensible way out for a
-            # point with no crossing to go by.
-            ux = (boxes[body, 0] + boxes[body, 2]) - (boxes[target, 0] + boxes[target, 2])
-            uy = (boxes[body, 1] + boxes[body, 3]) - (boxes[target, 1] + boxes[target, 3])
-            for k in range(m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]):
-                p = m.outline_points[k]
-                px, py = x[p, 0], x[p, 1]
-                if not in_box(px, py, boxes, target):
+    for midpoints in range(2):
+        compute_body_boxes(x, m, boxes)
+        s = 0.5 if midpoints else 0.0
+        for target in range(num_bodies):
+            t_start = m.body_outline_ranges[target, 0]
+            for body in range(num_bodies):
+                if body == target or not boxes_overlap(boxes, body, target):
                     continue
-                if not point_in_polygon(px, py, loop, n):
-                    continue
-                sx, sy = x_start[p, 0], x_start[p, 1]
-                started_inside, edge, t, depth, nx, ny = moving_edge_contact(
-                    sx, sy, px, py, start_loop, loop, n
-                )
-                if edge < 0:
-                    edge, t, depth, nx, ny = escape_edge(px, py, loop, n, ux, uy)
-                    if edge < 0:
+                n = gather_outline(x, m, target, loop)
+                gather_outline(x_start, m, target, start_loop)
+                # From the target's centre toward the body's: the sensible way out for a
+                # point with no crossing to go by.
+                ux = (boxes[body, 0] + boxes[body, 2]) - (boxes[target, 0] + boxes[target, 2])
+                uy = (boxes[body, 1] + boxes[body, 3]) - (boxes[target, 1] + boxes[target, 3])
+                first, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
+                for k in range(first, stop):
+                    p = m.outline_points[k]
+                    q = (
+                        m.outline_points[first + (k + 1 - first) % (stop - first)]
+                        if midpoints
+                        else -1
+                    )
+                    px, py = point_on_edge(x, p, q, s)
+                    if not in_box(px, py, boxes, target):
                         continue
-                    if started_inside and depth > PUSH_OUT_FREE_DEPTH:
-                        depth = push_cap
-                i = m.outline_points[t_start + edge]
-                j = m.outline_points[t_start + (edge + 1) % n]
-                restitution = max(m.body_restitution[body], m.body_restitution[target])
-                friction = np.sqrt(m.body_friction[body] * m.body_friction[target])
-                impulse, weight = resolve_contact(
-                    x, v, v_start, m, p, i, j, t, nx, ny, depth, restitution
-                )
-                count = record_contact(
-                    ints, floats, count, p, i, j, t, nx, ny, impulse, friction, weight, depth
-                )
-                # The edge moved: refresh its two entries of the gathered outline.
-                for q, kq in ((i, edge), (j, (edge + 1) % n)):
-                    loop[kq, 0] = x[q, 0]
-                    loop[kq, 1] = x[q, 1]
+                    if not point_in_polygon(px, py, loop, n):
+                        continue
+                    sx, sy = point_on_edge(x_start, p, q, s)
+                    started_inside, edge, t, depth, nx, ny = moving_edge_contact(
+                        sx, sy, px, py, start_loop, loop, n
+                    )
+                    if edge < 0:
+                        if midpoints:
+                            continue
+                        edge, t, depth, nx, ny = escape_edge(px, py, loop, n, ux, uy)
+                        if edge < 0:
+                            continue
+                        if started_inside and depth > PUSH_OUT_FREE_DEPTH:
+                            depth = push_cap
+                    i = m.outline_points[t_start + edge]
+                    j = m.outline_points[t_start + (edge + 1) % n]
+                    restitution = max(m.body_restitution[body], m.body_restitution[target])
+                    friction = np.sqrt(m.body_friction[body] * m.body_friction[target])
+                    impulse, weight = resolve_contact(
+                        x, v, v_start, m, p, q, s, i, j, t, nx, ny, depth, restitution
+                    )
+                    count = record_contact(
+                        ints, floats, count, p, q, s, i, j, t, nx, ny, impulse, friction,
+                        weight, depth,
+                    )  # fmt: skip
+                    # The edge moved: refresh its two entries of the gathered outline.
+                    for r, kr in ((i, edge), (j, (edge + 1) % n)):
+                        loop[kr, 0] = x[r, 0]
+                        loop[kr, 1] = x[r, 1]
     return count
 
 
@@ -717,15 +776,17 @@ def apply_friction(
     inline pays for every array it is passed, and with all 24 this stage cost about
     twenty times its arithmetic (a sixth of a resting blob's substep)."""
     for c in range(count):
-        p, i, j = ints[c, C_POINT], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
-        t, nx, ny = floats[c, C_T], floats[c, C_NX], floats[c, C_NY]
+        p, q, i, j = ints[c, C_POINT], ints[c, C_POINT_B], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
+        s, t, nx, ny = floats[c, C_S], floats[c, C_T], floats[c, C_NX], floats[c, C_NY]
         weight = floats[c, C_WEIGHT]
         cap = floats[c, C_FRICTION] * floats[c, C_IMPULSE]
         if weight == 0.0 or cap == 0.0:
             continue
-        slide = relative_normal_velocity(v, p, i, j, t, -ny, nx)  # along the tangent
+        slide = relative_normal_velocity(v, p, q, s, i, j, t, -ny, nx)  # along the tangent
         tangent_impulse = min(cap, max(-cap, -slide / weight))
-        apply_impulse(v, inverse_masses, p, i, j, t, -tangent_impulse * ny, tangent_impulse * nx)
+        apply_impulse(
+            v, inverse_masses, p, q, s, i, j, t, -tangent_impulse * ny, tangent_impulse * nx
+        )
 
 
 @njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 
 from squishy_env.physics import load_scene
-from squishy_env.physics.contacts import C_DEPTH, escape_edge
+from squishy_env.physics.contacts import C_DEPTH, C_EDGE_A, escape_edge
 from squishy_env.physics.scene import Scene
 from tests.physics import helpers as H
 
@@ -346,7 +346,7 @@ def test_pinned_points_never_move():
         np.testing.assert_array_equal(state.positions[:, pinned], anchor)
         np.testing.assert_array_equal(state.velocities[:, pinned], 0.0)
         records = world.contacts.ints[0, : world.contacts.counts[0]]
-        pinned_contacts += np.isin(records[:, 1:], pinned).any(axis=1).sum()
+        pinned_contacts += np.isin(records[:, C_EDGE_A:], pinned).any(axis=1).sum()
     assert pinned_contacts > 0
     free = np.setdiff1d(np.arange(world.model.num_points), pinned)
     assert np.linalg.norm(state.positions[:, free] - start[:, free], axis=2).max() > 0.1

@@ -245,7 +245,7 @@ def test_resolve_contact_restitution_momentum_and_energy(t, masses, restitution)
     w = 1 / m
     x1, v1 = x.copy(), v.copy()
     impulse, weight = contacts.resolve_contact(
-        x1, v1, v1.copy(), model, 0, 1, 2, t, normal[0], normal[1], 0.01, restitution
+        x1, v1, v1.copy(), model, 0, -1, 0.0, 1, 2, t, normal[0], normal[1], 0.01, restitution
     )
     assert weight == pytest.approx(w[0] + (1 - t) ** 2 * w[1] + t**2 * w[2], rel=1e-14)
     # The constraint C = (x_p - (1 - t) x_i - t x_j) . n goes from -depth to +skin.
@@ -267,12 +267,100 @@ def test_resolve_contact_restitution_momentum_and_energy(t, masses, restitution)
     assert ke1 - ke == pytest.approx(-(1 - restitution**2) * vn**2 / (2 * weight), abs=1e-12)
 
 
+@pytest.mark.parametrize("s", [0.25, 0.5])
+@pytest.mark.parametrize("restitution", [0.0, 0.6])
+def test_resolve_contact_of_an_edge_point(s, restitution):
+    # The point (1 - s) x_0 + s x_3 of an edge (0, 3) inside edge (1, 2): an edge-edge
+    # contact. The constraint is the same with the point side spread over two points.
+    rng = np.random.default_rng(17)
+    masses = np.array([0.4, 2.0, 0.7, 1.3])
+    model = H.point_model(masses, restitution_threshold=0.5)
+    t = 0.3
+    x3, v3, normal = _contact_setup(t, None, angle=0.9, depth=0.01, rng=rng)
+    along = np.array([-normal[1], normal[0]]) * 0.3
+    x = np.array([x3[0] - s * along, x3[1], x3[2], x3[0] + (1 - s) * along])
+    v = np.array([v3[0], v3[1], v3[2], v3[0]])  # the edge point approaches at 2 m/s
+
+    def relative(y):
+        return (1 - s) * y[0] + s * y[3] - (1 - t) * y[1] - t * y[2]
+
+    w = 1 / masses
+    x1, v1 = x.copy(), v.copy()
+    impulse, weight = contacts.resolve_contact(
+        x1, v1, v1.copy(), model, 0, 3, s, 1, 2, t, normal[0], normal[1], 0.01, restitution
+    )
+    assert weight == pytest.approx(
+        (1 - s) ** 2 * w[0] + s**2 * w[3] + (1 - t) ** 2 * w[1] + t**2 * w[2], rel=1e-14
+    )
+    assert np.dot(relative(x), normal) == pytest.approx(-0.01, abs=1e-12)
+    assert np.dot(relative(x1), normal) == pytest.approx(CONTACT_SKIN, abs=1e-12)
+    np.testing.assert_allclose(masses @ x1, masses @ x, atol=1e-12)
+    np.testing.assert_allclose(masses @ v1, masses @ v, atol=1e-12)
+    assert np.dot(relative(v), normal) == pytest.approx(-2.0)
+    assert np.dot(relative(v1), normal) == pytest.approx(2.0 * restitution, abs=1e-12)
+    ke = 0.5 * masses @ (v**2).sum(axis=1)
+    ke1 = 0.5 * masses @ (v1**2).sum(axis=1)
+    assert ke1 - ke == pytest.approx(-(1 - restitution**2) * 4.0 / (2 * weight), abs=1e-12)
+    assert impulse == pytest.approx((1 + restitution) * 2.0 / weight, rel=1e-12)
+
+
+def _edge_through_edge_world():
+    """A unit square moving right at 2 m/s whose right edge, in one 0.01 s substep,
+    passes x = 0.9, the left edge of a triangle taller than the square and narrowing
+    so fast that the square's right corners stay outside it: after the substep the
+    edges cross with every vertex of both bodies outside the other. Only the body
+    contacts run."""
+    square = [(-0.11, 0.0), (0.89, 0.0), (0.89, 1.0), (-0.11, 1.0)]
+    triangle = [(0.9, -0.01), (1.4, 0.5), (0.9, 1.01)]
+    spec = H.scene(
+        [
+            H.polygon("square", square, mass=1.0, velocity=[2.0, 0.0], restitution=0.0),
+            H.polygon("triangle", triangle, mass=1.0, restitution=0.0),
+        ],
+        effects=["body_contacts"],
+        dt=0.01,
+        substeps=1,
+    )
+    return H.build(spec)
+
+
+def test_an_edge_through_an_edge_is_pushed_back():
+    world = _edge_through_edge_world()
+    state = world.initial_state()
+    square, triangle = H.outline_of(world, "square"), H.outline_of(world, "triangle")
+    moved = state.positions[0].copy()
+    moved[square] += [0.02, 0.0]  # where the substep takes the square
+    for a, b in ((square, triangle), (triangle, square)):
+        for p in moved[a]:
+            assert not contacts.point_in_polygon(p[0], p[1], moved[b].copy(), len(b))
+    assert contacts.point_in_polygon(0.91, 0.5, moved[triangle].copy(), 3)
+
+    momentum = H.momentum(world.model, state.velocities)
+    world.step(state)
+    count = world.contacts.counts[0]
+    records = world.contacts.ints[0, :count]
+    assert count >= 1 and (records[:, contacts.C_POINT_B] >= 0).all()  # edge points only
+    x = state.positions[0]
+    for a, b in ((square, triangle), (triangle, square)):
+        for k in range(len(a)):
+            middle = 0.5 * (x[a[k]] + x[a[(k + 1) % len(a)]])
+            assert not contacts.point_in_polygon(middle[0], middle[1], x[b].copy(), len(b))
+    # Pushed apart along x alone, and stopped (e = 0): the square's right edge and the
+    # triangle's left edge move on together.
+    np.testing.assert_allclose(H.momentum(world.model, state.velocities), momentum, atol=1e-12)
+    v = state.velocities[0]
+    assert v[square[1:3], 0].mean() == pytest.approx(v[triangle[[0, 2]], 0].mean(), abs=1e-9)
+    np.testing.assert_allclose(v[:, 1], 0.0, atol=1e-12)
+
+
 @pytest.mark.parametrize("t", TS)
 def test_resolve_contact_slow_approach_does_not_bounce(t):
     rng = np.random.default_rng(14)
     model = H.point_model([1.0, 2.0, 0.5], restitution_threshold=2.5)  # above the 2 m/s
     x, v, normal = _contact_setup(t, None, angle=0.7, depth=0.003, rng=rng)
-    contacts.resolve_contact(x, v, v.copy(), model, 0, 1, 2, t, normal[0], normal[1], 0.003, 0.8)
+    contacts.resolve_contact(
+        x, v, v.copy(), model, 0, -1, 0.0, 1, 2, t, normal[0], normal[1], 0.003, 0.8
+    )
     assert np.dot(_relative(v, t), normal) == pytest.approx(0.0, abs=1e-12)
 
 
@@ -283,7 +371,7 @@ def test_resolve_contact_separating_point_gets_no_impulse_but_is_pushed_out():
     v[0] += 5.0 * normal  # now leaving at 3 m/s
     v_before = v.copy()
     impulse, _ = contacts.resolve_contact(
-        x, v, v.copy(), model, 0, 1, 2, 0.4, normal[0], normal[1], 0.02, 1.0
+        x, v, v.copy(), model, 0, -1, 0.0, 1, 2, 0.4, normal[0], normal[1], 0.02, 1.0
     )
     assert impulse == 0.0
     np.testing.assert_array_equal(v, v_before)
@@ -298,7 +386,7 @@ def test_resolve_contact_against_a_static_edge(restitution):
     v = np.array([[-3.0 * 0.6 + 0.8, -3.0 * 0.8 - 0.6]])  # approaching at 3 m/s, sliding 1
     x1, v1 = x.copy(), v.copy()
     impulse, weight = contacts.resolve_contact(
-        x1, v1, v1.copy(), model, 0, -1, -1, 0.3, normal[0], normal[1], 0.05, restitution
+        x1, v1, v1.copy(), model, 0, -1, 0.0, -1, -1, 0.3, normal[0], normal[1], 0.05, restitution
     )
     assert weight == pytest.approx(1 / 0.3)
     np.testing.assert_allclose(x1[0], x[0] + (0.05 + CONTACT_SKIN) * normal, atol=1e-14)
@@ -316,7 +404,7 @@ def test_resolve_contact_with_pinned_edge_and_pinned_point():
     assert vn < -0.5
     x1, v1 = x.copy(), v.copy()
     contacts.resolve_contact(
-        x1, v1, v1.copy(), model, 0, 1, 2, 0.3, normal[0], normal[1], 0.01, 0.5
+        x1, v1, v1.copy(), model, 0, -1, 0.0, 1, 2, 0.3, normal[0], normal[1], 0.01, 0.5
     )
     np.testing.assert_array_equal(x1[1:], x[1:])
     np.testing.assert_array_equal(v1[1:], v[1:])
@@ -326,7 +414,7 @@ def test_resolve_contact_with_pinned_edge_and_pinned_point():
     everything_pinned = H.point_model([1.0, 2.0, 2.0], pinned=[0, 1, 2])
     x2, v2 = x.copy(), v.copy()
     impulse, weight = contacts.resolve_contact(
-        x2, v2, v2.copy(), everything_pinned, 0, 1, 2, 0.3, normal[0], normal[1], 0.01, 0.5
+        x2, v2, v2.copy(), everything_pinned, 0, -1, 0.0, 1, 2, 0.3, normal[0], normal[1], 0.01, 0.5
     )
     assert (impulse, weight) == (0.0, 0.0)
     np.testing.assert_array_equal(x2, x)
@@ -370,7 +458,8 @@ def test_restitution_does_not_depend_on_where_the_edge_is_hit(t, restitution):
     v0 = state.velocities[0].copy()
     world.step(state)
     assert world.contacts.counts[0] == 1
-    p, i, j = world.contacts.ints[0, 0]
+    p, q, i, j = world.contacts.ints[0, 0]
+    assert q == -1  # a vertex
     got_t, nx, ny = world.contacts.floats[0, 0, : contacts.C_NY + 1]
     assert (p, i, j) == (H.outline_of(world, "corner")[0], *H.outline_of(world, "slab")[2:4])
     assert got_t == pytest.approx(t, abs=1e-9)

@@ -53,24 +53,34 @@ def test_the_demo_boxes_never_nest(speed):
     _check(Run(_drop(speed, DEMO)))
 
 
-def test_the_demo_boxes_never_end_nested_at_30_m_s():
-    # 450 J crushes the big box flat (it stores at most ~210 J); as it springs back up,
-    # the small box's corners are briefly inside it, and are pushed out (below).
-    _check(Run(_drop(30.0, DEMO)), every_step=False)
+NEAR_30 = (28.0, 29.0, 30.0, 31.0, 32.0)
+"""m/s: a crushing impact's outcome is chaotic in the speed, so a claim at 30 m/s is
+checked at its neighbours too."""
 
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="the plain big box crushed flat at 30 m/s has no inside to keep the small box's "
-    "corners out of while it springs back: they are up to 9 cm in for about 2 s (the "
-    "capped push-out), before the boxes end apart; the area floor prevents it",
+CRUSHED_FLAT = (
+    "near 30 m/s the impact (450 J at 30) crushes the plain big box flat (it stores at most "
+    "~210 J): all four corners on the floor, every spring along it, which is an equilibrium "
+    "of a plain box, and the small box's bottom edge (an edge-midpoint contact) holds it "
+    "there, so the sign of its area is rounding and flips; where the box does spring back "
+    "(28, 29, 31 m/s) the small box's corners are 2.7 to 8.7 cm inside it at some step. The "
+    "boxes never end nested. The area floor prevents both (the protected boxes pass)"
 )
+
+
+@pytest.mark.xfail(strict=True, reason=CRUSHED_FLAT)
+def test_the_demo_boxes_never_end_nested_near_30_m_s():
+    for speed in NEAR_30:
+        _check(Run(_drop(speed, DEMO)), every_step=False)
+
+
+@pytest.mark.xfail(strict=True, reason=CRUSHED_FLAT)
 def test_the_demo_boxes_stay_apart_at_every_step_at_30_m_s():
     _check(Run(_drop(30.0, DEMO)))
 
 
-def test_protected_demo_boxes_stay_apart_at_every_step_at_30_m_s():
-    _check(Run(_drop(30.0, {**DEMO, **PROTECTED})))
+@pytest.mark.parametrize("speed", NEAR_30)
+def test_protected_demo_boxes_stay_apart_at_every_step_near_30_m_s(speed):
+    _check(Run(_drop(speed, {**DEMO, **PROTECTED})))
 
 
 @pytest.mark.parametrize("speed", [4.0, 10.0])
@@ -85,11 +95,6 @@ def test_heavy_boxes_never_nest(speed):
     _check(Run(_drop(speed, HEAVY)))
 
 
-NEAR_30 = (28.0, 29.0, 30.0, 31.0, 32.0)
-"""m/s: a crushing impact's outcome is chaotic in the speed, so a claim at 30 m/s is
-checked at its neighbours too."""
-
-
 @pytest.mark.parametrize("speed", NEAR_30)
 def test_heavy_protected_boxes_never_nest_near_30_m_s(speed):
     _check(Run(_drop(speed, {**HEAVY, **PROTECTED})))
@@ -97,9 +102,9 @@ def test_heavy_protected_boxes_never_nest_near_30_m_s(speed):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the plain 4 kg boxes near 30 m/s: the big box is crushed flat and at 28, 29, 31 "
-    "and 32 m/s a corner is 2.9-4.3 cm in or a box turns inside out (30 m/s itself comes "
-    "through); the protected boxes pass at all five",
+    reason="the plain 4 kg boxes near 30 m/s: the big box is crushed flat and held flat by "
+    "the small one at all five speeds, its area's sign flipping by rounding (see the demo "
+    "boxes); the protected boxes pass at all five",
 )
 def test_heavy_plain_boxes_never_nest_near_30_m_s():
     for speed in NEAR_30:

@@ -115,30 +115,17 @@ def test_a_blob_between_closing_walls():
     assert 0.3 < run.area_ratio("squishy")[0] < 0.95
 
 
-BEYOND_THE_PUSH = (
-    "at 1000 N each (5 g on 20 kg boxes) a corner gets 6.5 cm into the other box: the top "
-    "corners meet at nearly equal heights and each crosses the other box's top edge at its "
-    "end by a grazing motion, so it is pushed off that edge by ~0.2 mm instead of out by "
-    "the side edge, and the boxes shear into each other with every corner on an edge of "
-    "the other box: edges pass through edges, which needs edge-edge contacts "
-    "(docs/stability.md: three rules tried, each broke this or another case)"
-)
-
-
-@pytest.mark.parametrize(
-    "force",
-    [
-        200.0,
-        600.0,
-        pytest.param(1000.0, marks=pytest.mark.xfail(strict=True, reason=BEYOND_THE_PUSH)),
-    ],
-)
+@pytest.mark.parametrize("force", [200.0, 600.0, 1000.0, 1500.0])
 def test_two_equal_boxes_pushed_together_stay_apart(force):
     """Two equal 4-point boxes side by side on the floor meet corner to corner at the
     same heights. A bottom corner that slid into the other box along the floor is
     nearest to that box's bottom edge, whose normal is square to the way out; it must
     leave by the side edge facing its own box, or the boxes slide through each other
-    (they did, 0.74 m deep within 50 steps at 600 N). Then every check at rest."""
+    (they did, 0.74 m deep within 50 steps at 600 N). Pushed harder (5 g and more), the
+    corners pass each other a fraction of a millimetre apart, each just outside the
+    other box, and the side edges cut through each other with all four ends outside:
+    the edge-midpoint contacts hold them (before them, 6.5 cm at 1000 N, and at 2000 N
+    the boxes passed each other). Then every check at rest."""
     bodies = [box("left", (4.5, 0.3 + 1e-3), (0.6, 0.6), **BLOCK),
               box("right", (5.5, 0.3 + 1e-3), (0.6, 0.6), **BLOCK)]  # fmt: skip
     run, control = _closing_walls(force, bodies)
