@@ -648,9 +648,11 @@ def collide_bodies(
     (two equal boxes pushed together, whose corners slide past each other a fraction
     of a millimetre apart): a midpoint that crossed an edge of the other body is pushed
     back with its edge's two ends (the contact point (x_p + x_q) / 2). They run after
-    every vertex, which are the better contacts where both see the same overlap, and
-    only with a crossing: the middle of a chord resting across a round body's outline
-    lies inside it without anything being wrong.
+    every vertex, which are the better contacts where both see the same overlap. A
+    midpoint that crossed nothing is pushed out like such a vertex only if it started
+    the substep inside and both ends of its edge are outside, so that nothing else
+    pushes that edge out (two boxes resting side to side, corner on corner); an edge
+    with an end inside is left to that end's vertex contact.
     """
     num_bodies = m.body_outline_ranges.shape[0]
     push_cap = MAX_PUSH_OUT_SPEED * h
@@ -686,7 +688,11 @@ def collide_bodies(
                         sx, sy, px, py, start_loop, loop, n
                     )
                     if edge < 0:
-                        if midpoints:
+                        if midpoints and (
+                            not started_inside
+                            or point_in_polygon(x[p, 0], x[p, 1], loop, n)
+                            or point_in_polygon(x[q, 0], x[q, 1], loop, n)
+                        ):
                             continue
                         edge, t, depth, nx, ny = escape_edge(px, py, loop, n, ux, uy)
                         if edge < 0:

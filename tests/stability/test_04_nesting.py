@@ -48,7 +48,7 @@ def _check(run: Run, every_step: bool = True) -> None:
     assert not point_in_polygon(centre[0], centre[1], x[big].copy(), len(big))
 
 
-@pytest.mark.parametrize("speed", [4.0, 10.0, 20.0])
+@pytest.mark.parametrize("speed", [4.0, 10.0, 20.0, 25.0])
 def test_the_demo_boxes_never_nest(speed):
     _check(Run(_drop(speed, DEMO)))
 
@@ -58,12 +58,12 @@ NEAR_30 = (28.0, 29.0, 30.0, 31.0, 32.0)
 checked at its neighbours too."""
 
 CRUSHED_FLAT = (
-    "near 30 m/s the impact (450 J at 30) crushes the plain big box flat (it stores at most "
-    "~210 J): all four corners on the floor, every spring along it, which is an equilibrium "
-    "of a plain box, and the small box's bottom edge (an edge-midpoint contact) holds it "
-    "there, so the sign of its area is rounding and flips; where the box does spring back "
-    "(28, 29, 31 m/s) the small box's corners are 2.7 to 8.7 cm inside it at some step. The "
-    "boxes never end nested. The area floor prevents both (the protected boxes pass)"
+    "from about 26 m/s (450 J at 30 m/s) the impact crushes the plain big box flat, which it "
+    "cannot hold (it stores at most ~210 J): all four corners on the floor, every spring "
+    "along it, an equilibrium of a plain box, and the small box's bottom edge (an "
+    "edge-midpoint contact) holds it there, so the sign of its area is rounding and flips. "
+    "The boxes never end nested; up to 25 m/s every check passes at every step. The area "
+    "floor prevents it (the protected boxes pass)"
 )
 
 
@@ -102,9 +102,9 @@ def test_heavy_protected_boxes_never_nest_near_30_m_s(speed):
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the plain 4 kg boxes near 30 m/s: the big box is crushed flat and held flat by "
-    "the small one at all five speeds, its area's sign flipping by rounding (see the demo "
-    "boxes); the protected boxes pass at all five",
+    reason="the plain 4 kg boxes near 30 m/s (from about 22 m/s): the big box is crushed "
+    "flat and held flat by the small one, its area's sign flipping by rounding (see the "
+    "demo boxes); the protected boxes pass at all five",
 )
 def test_heavy_plain_boxes_never_nest_near_30_m_s():
     for speed in NEAR_30:

@@ -115,7 +115,7 @@ def test_a_blob_between_closing_walls():
     assert 0.3 < run.area_ratio("squishy")[0] < 0.95
 
 
-@pytest.mark.parametrize("force", [200.0, 600.0, 1000.0, 1500.0])
+@pytest.mark.parametrize("force", [200.0, 600.0, 1000.0, 2000.0, 3000.0])
 def test_two_equal_boxes_pushed_together_stay_apart(force):
     """Two equal 4-point boxes side by side on the floor meet corner to corner at the
     same heights. A bottom corner that slid into the other box along the floor is
