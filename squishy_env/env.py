@@ -110,7 +110,8 @@ class SquishyDropEnv(gym.Env):
     ## Starting State
 
     The squishy's centre starts at height 5.8 m and a uniformly random x in
-    [1.5, 8.5] m, with a velocity uniform in [-1, 1] x [-1, 0] m/s. The pad's centre is
+    [1.5, 8.5] m (in a scene with other bodies, only where it is clear of their
+    starting places), with a velocity uniform in [-1, 1] x [-1, 0] m/s. The pad's centre is
     uniform in [1.2, 8.8] m. `reset(options=...)` can fix `spawn_x`, `spawn_velocity`
     and `pad_x`. With pegs, each peg is placed uniformly in x in [1, 9] m and y in
     [1.8, 4.2] m; with wind, a steady horizontal force uniform in [-wind, wind] N.

@@ -130,6 +130,47 @@ def task_scene(config: TaskConfig) -> Scene:
     return Scene(spec)
 
 
+def clear_spawn_intervals(
+    offsets: np.ndarray, others: Sequence[np.ndarray], width: float
+) -> np.ndarray:
+    """The spawn x (m) at which the squishy, its points at `offsets` (P, 2) m from
+    (x, SPAWN_HEIGHT), is clear of every other body's starting points (each (Q, 2) m,
+    by bounding box), within SPAWN_MARGIN of the walls of an arena `width` m wide:
+    disjoint [low, high] ranges, shape (k, 2), in order. A scene whose bodies start in
+    the squishy's way everywhere is refused (it would start every episode with the
+    bodies inside each other)."""
+    left, right = offsets[:, 0].min(), offsets[:, 0].max()
+    bottom, top = SPAWN_HEIGHT + offsets[:, 1].min(), SPAWN_HEIGHT + offsets[:, 1].max()
+    free = [(SPAWN_MARGIN, width - SPAWN_MARGIN)]
+    for points in others:
+        (xmin, ymin), (xmax, ymax) = points.min(axis=0), points.max(axis=0)
+        if ymax < bottom or ymin > top:
+            continue
+        blocked_low, blocked_high = xmin - right, xmax - left
+        free = [
+            piece
+            for low, high in free
+            for piece in ((low, min(high, blocked_low)), (max(low, blocked_high), high))
+            if piece[0] < piece[1]
+        ]
+    if not free:
+        raise ValueError(
+            f"scene: the squishy spawns at height {SPAWN_HEIGHT} m, and the other bodies' "
+            "starting places leave it no room there; move them clear of that height"
+        )
+    return np.array(free)
+
+
+def spawn_x_at(u: float, intervals: np.ndarray) -> float:
+    """The spawn x (m) a distance `u` (m) into the free `intervals` (k, 2) laid end to
+    end: a uniform u over their total length gives a uniform x over them."""
+    for low, high in intervals:
+        if u <= high - low:
+            return low + u
+        u -= high - low
+    return intervals[-1, 1]
+
+
 class DropTask:
     """N worlds of the SquishyDrop task.
 
@@ -158,6 +199,13 @@ class DropTask:
         self.spawn_offset = layout.initial_positions[self.points] - layout.initial_positions[
             self.points
         ].mean(axis=0)
+        others = [layout.initial_positions[a:b] for a, b in model.body_point_ranges[1:]]
+        self.spawn_intervals = clear_spawn_intervals(
+            self.spawn_offset, others, float(self.arena[0])
+        )
+        """m, (k, 2): the ranges of spawn x where the squishy starts clear of every other
+        body's starting place."""
+        self.spawn_room = float(np.sum(self.spawn_intervals[:, 1] - self.spawn_intervals[:, 0]))
         # Springs of the squishy, for the strain figure.
         springs = (model.spring_points[:, 0] >= start) & (model.spring_points[:, 0] < stop)
         self.spring_points = model.spring_points[springs]
@@ -234,7 +282,7 @@ class DropTask:
         for w in np.flatnonzero(mask):
             rng = rngs[w]
             # Draw everything, fixed or not, so an option does not shift later draws.
-            spawn_x = rng.uniform(SPAWN_MARGIN, self.arena[0] - SPAWN_MARGIN)
+            spawn_x = spawn_x_at(rng.uniform(0.0, self.spawn_room), self.spawn_intervals)
             velocity = SPAWN_MAX_SPEED * np.array([rng.uniform(-1.0, 1.0), rng.uniform(-1.0, 0.0)])
             pad_x = rng.uniform(PAD_MARGIN, self.arena[0] - PAD_MARGIN)
             wind = rng.uniform(-1.0, 1.0) * self.config.wind

@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from squishy_env.physics import load_scene
 from squishy_env.task import PAD_WIDTH, DropTask, TaskConfig
 from tests.envs.conftest import (
     CONFIGS,
@@ -343,3 +344,41 @@ def test_the_task_refuses_actions_of_another_shape_or_dtype_before_stepping(acti
     with pytest.raises(ValueError, match=r"actions must be a float64 array of shape \(1, 2\)"):
         task.step(actions)
     assert np.array_equal(task.state.positions, before)
+
+
+def _boxes(points: np.ndarray) -> np.ndarray:
+    return np.concatenate([points.min(axis=0), points.max(axis=0)])
+
+
+def test_the_squishy_spawns_clear_of_the_other_bodies():
+    # The bundled "boxes" scene: its first box is the squishy, and three of the other
+    # seven start at the spawn height. Before, 4 of 6 resets put it up to 38 cm inside one.
+    task = DropTask(8, TaskConfig(scene="boxes"))
+    assert len(task.spawn_intervals) > 1
+    ranges = task.world.model.body_point_ranges
+    spawns = []
+    for seed in range(5):
+        task.reset(
+            np.ones(8, dtype=bool), [np.random.default_rng([seed, w]) for w in range(8)], None
+        )
+        for w in range(8):
+            x = task.state.positions[w]
+            squishy = _boxes(x[task.points])
+            spawns.append(x[task.points, 0].mean())
+            for a, b in ranges[1:]:
+                other = _boxes(x[a:b])
+                apart = (squishy[2] < other[0] or other[2] < squishy[0]
+                         or squishy[3] < other[1] or other[3] < squishy[1])  # fmt: skip
+                assert apart, f"world {w}: the squishy spawned at x = {spawns[-1]:.2f} m in a box"
+        task.step(np.zeros((8, 2)))
+        np.testing.assert_array_equal(task.world.penetration, 0.0)
+    # Uniform over the free ranges: every one of them is used.
+    which = np.searchsorted(task.spawn_intervals[:, 0], spawns, side="right") - 1
+    assert set(which) == set(range(len(task.spawn_intervals)))
+
+
+def test_a_scene_with_no_room_to_spawn_is_refused():
+    scene = load_scene("default").spec
+    wall = {"name": "wall", "builder": "rectangle", "center": [5.0, 5.8], "size": [9.5, 0.4]}
+    with pytest.raises(ValueError, match=r"spawns at height 5\.8 m"):
+        DropTask(1, TaskConfig(scene={**scene, "bodies": [*scene["bodies"], wall]}))
