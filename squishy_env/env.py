@@ -120,7 +120,8 @@ class SquishyDropEnv(gym.Env):
 
     Terminated when the squishy has settled: touching the floor or pad with its
     centroid slower than 0.5 m/s for 15 consecutive steps (on or off the pad), or
-    when the physics reports an unstable state (`info["physics_unstable"] = True`).
+    when the physics becomes unstable: a non-finite state, or a body (the squishy or
+    another of the scene's) turned inside out (`info["physics_unstable"] = True`).
     Truncated after 500 steps (`max_episode_steps`, 8.3 s at 1/60 s per step).
 
     `info`: `is_success` (settled on the pad with a touchdown speed of at most

@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from squishy_env.physics.forces import outline_area
 from squishy_env.physics.packing import array2, array3, pack, scalar, vector
 from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.world import advance_world, step_inputs, uncounted
@@ -214,11 +215,9 @@ class DropTask:
         self.obs_dim = 2 * self.num_points + (
             0 if config.obs_mode == "positions" else 2 * self.num_points + 2
         )
-        outline_start, outline_stop = model.body_outline_ranges[0]
         squishy = Squishy(
             start=int(start),
             stop=int(stop),
-            outline=model.outline_points[outline_start:outline_stop].copy(),
             spring_points=self.spring_points,
             spring_rest_lengths=self.spring_rest_lengths,
             rest_height=PAD_HEIGHT + self.body_size / 2,
@@ -365,8 +364,6 @@ class Squishy(NamedTuple):
     """First point index of the squishy."""
     stop: int
     """One past its last point index."""
-    outline: np.ndarray
-    """Point indices of its boundary loop, counter-clockwise, (k,) int64."""
     spring_points: np.ndarray
     """Its springs' point indices, (s, 2) int64."""
     spring_rest_lengths: np.ndarray
@@ -384,7 +381,7 @@ class Episodes(NamedTuple):
     settled: np.ndarray
     """At rest on the ground for SETTLE_STEPS steps."""
     unstable: np.ndarray
-    """The physics state is non-finite or the squishy is inside out."""
+    """The physics state is non-finite or a body (the squishy or another) is inside out."""
     touched_down: np.ndarray
     impact_speed: np.ndarray
     """m/s: the centroid's speed just before the first touchdown."""
@@ -437,11 +434,10 @@ def unpacked_task(buffers):
     squishy = Squishy(
         scalar(ints, table, s),  # start
         scalar(ints, table, s + 1),  # stop
-        vector(ints, table, s + 2),  # outline
-        array2(ints, table, s + 3),  # spring_points
-        vector(floats, table, s + 4),  # spring_rest_lengths
-        scalar(floats, table, s + 5),  # rest_height
-        scalar(floats, table, s + 6),  # arena_diagonal
+        array2(ints, table, s + 2),  # spring_points
+        vector(floats, table, s + 3),  # spring_rest_lengths
+        scalar(floats, table, s + 4),  # rest_height
+        scalar(floats, table, s + 5),  # arena_diagonal
     )
     episodes = Episodes(
         vector(floats, table, e),  # reward
@@ -470,7 +466,7 @@ def unpacked_task(buffers):
 
 @njit(cache=True)
 def measure(positions, velocities, w, squishy: Squishy, pad_x):
-    """(centroid x, y, velocity x, y, touching, strain, inverted, finite) of world w."""
+    """(centroid x, y, velocity x, y, touching, strain, finite) of world w."""
     cx = cy = vx = vy = 0.0
     finite = True
     for p in range(positions.shape[1]):
@@ -492,16 +488,19 @@ def measure(positions, velocities, w, squishy: Squishy, pad_x):
         dx = positions[w, b, 0] - positions[w, a, 0]
         dy = positions[w, b, 1] - positions[w, a, 1]
         strain = max(strain, abs(np.sqrt(dx * dx + dy * dy) / squishy.spring_rest_lengths[s] - 1))
-    twice_area = 0.0
-    k = squishy.outline.shape[0]
-    for i in range(k):
-        a, b = squishy.outline[i], squishy.outline[(i + 1) % k]
-        twice_area += (
-            positions[w, a, 0] * positions[w, b, 1] - positions[w, b, 0] * positions[w, a, 1]
-        )
     if not finite:
         strain = MAX_REPORTED_STRAIN
-    return cx / n, cy / n, vx / n, vy / n, touching, strain, twice_area <= 0.0, finite
+    return cx / n, cy / n, vx / n, vy / n, touching, strain, finite
+
+
+@njit(cache=True)
+def some_body_inverted(x: np.ndarray, m) -> bool:
+    """Whether any body's outline in positions `x` (P, 2) is inside out (signed area <= 0):
+    the squishy's or another's, either way the world's physics is no longer sound."""
+    inverted = False
+    for body in range(m.body_outline_ranges.shape[0]):
+        inverted |= outline_area(x, m, body) <= 0.0
+    return inverted
 
 
 @njit(cache=True)
@@ -520,7 +519,7 @@ def start_episodes(positions, velocities, mask, task_buffers) -> None:
     for w in range(positions.shape[0]):
         if not mask[w]:
             continue
-        cx, cy, vx, vy, _, _, _, _ = measure(positions, velocities, w, squishy, pad_x[w])
+        cx, cy, vx, vy, _, _, _ = measure(positions, velocities, w, squishy, pad_x[w])
         e.touched_down[w] = e.settled[w] = e.unstable[w] = False
         e.impact_speed[w] = e.peak_strain[w] = e.reward[w] = 0.0
         e.settled_steps[w] = 0
@@ -591,22 +590,20 @@ def step_world(w, actions, positions, velocities, squishy, e, drive, programs, s
     physics -> judge the step (reward, episode end) -> observe."""
     write_control(w, actions, squishy, drive)
     advance_world(w, programs, substeps, h, positions, velocities, drive.control, m, work)
-    judge_step(w, positions, velocities, drive.actions, squishy, drive.pad_x, e)
+    judge_step(w, positions, velocities, drive.actions, squishy, drive.pad_x, e, m)
     observe_world(w, positions, velocities, squishy, drive, full, observations)
 
 
 @njit(cache=True)
-def judge_step(w, positions, velocities, actions, squishy, pad_x, e) -> None:
+def judge_step(w, positions, velocities, actions, squishy, pad_x, e, m) -> None:
     """After the physics step: update world `w`'s episode state and write its reward.
 
     The reward, in one place: 10 (phi' - phi) - 0.05 mean(a^2); at the first touchdown
     -0.5 per m/s of impact speed; on settling +10 max(0, 1 - impact / 6 m/s) on the pad
     or -5 off it; -5 instead of all that when the physics is unstable.
     """
-    cx, cy, vx, vy, touching, strain, inverted, finite = measure(
-        positions, velocities, w, squishy, pad_x[w]
-    )
-    e.unstable[w] = inverted or not finite
+    cx, cy, vx, vy, touching, strain, finite = measure(positions, velocities, w, squishy, pad_x[w])
+    e.unstable[w] = not finite or some_body_inverted(positions[w], m)
     if e.unstable[w]:
         e.reward[w] = OFF_PAD_PENALTY
         e.settled[w] = e.success[w] = False

@@ -247,6 +247,22 @@ def test_non_finite_position_is_unstable(make_env):
     assert terminated and info["physics_unstable"] and env.observation_space.contains(obs)
 
 
+@pytest.mark.parametrize(("scene", "body"), [("default", 0), ("boxes", 0), ("boxes", 3)])
+def test_a_body_turned_inside_out_is_unstable(make_env, scene, body):
+    # The squishy or any other body: a mirrored outline is a world gone wrong either way.
+    env = make_env(scene=scene)
+    env.reset(seed=0)
+    task = env.unwrapped.task
+    obs, _, terminated, _, info = env.step(np.zeros(2, np.float32))
+    assert not terminated and not info["physics_unstable"]
+    a, b = task.world.model.body_point_ranges[body]
+    x = task.state.positions[0, a:b]
+    x[:, 0] = 2.0 * x[:, 0].mean() - x[:, 0]  # mirrored in place: same points, inside out
+    obs, reward, terminated, _, info = env.step(np.zeros(2, np.float32))
+    assert terminated and info["physics_unstable"] and reward == -5.0
+    assert env.observation_space.contains(obs)
+
+
 def test_unstable_world_in_a_vector_env_leaves_the_others_alone(make_vec):
     vec, twin = make_vec(4), make_vec(4)
     vec.reset(seed=0)
