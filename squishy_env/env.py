@@ -114,7 +114,8 @@ class SquishyDropEnv(gym.Env):
     starting places), with a velocity uniform in [-1, 1] x [-1, 0] m/s. The pad's centre is
     uniform in [1.2, 8.8] m. `reset(options=...)` can fix `spawn_x`, `spawn_velocity`
     and `pad_x`. With pegs, each peg is placed uniformly in x in [1, 9] m and y in
-    [1.8, 4.2] m; with wind, a steady horizontal force uniform in [-wind, wind] N.
+    [1.8, 4.2] m, clear of the other bodies' starting places; with wind, a steady
+    horizontal force uniform in [-wind, wind] N.
 
     ## Episode End
 

@@ -207,6 +207,15 @@ class DropTask:
         """m, (k, 2): the ranges of spawn x where the squishy starts clear of every other
         body's starting place."""
         self.spawn_room = float(np.sum(self.spawn_intervals[:, 1] - self.spawn_intervals[:, 0]))
+        self.other_boxes = np.array(
+            [[*points.min(axis=0), *points.max(axis=0)] for points in others]
+        ).reshape(-1, 4)
+        """m, (B - 1, 4): (xmin, ymin, xmax, ymax) of every other body's starting place."""
+        if config.num_pegs and not self._peg_fits_somewhere():
+            raise ValueError(
+                "scene: pegs go at heights 1.8 to 4.2 m, and the other bodies' starting "
+                "places leave no room for one there; move them clear of those heights"
+            )
         # Springs of the squishy, for the strain figure.
         springs = (model.spring_points[:, 0] >= start) & (model.spring_points[:, 0] < stop)
         self.spring_points = model.spring_points[springs]
@@ -303,10 +312,27 @@ class DropTask:
         start_episodes(self.state.positions, self.state.velocities, mask, self._task_buffers)
 
     def _peg_position(self, rng: np.random.Generator) -> tuple[float, float]:
-        return (
-            rng.uniform(1.0, self.arena[0] - 1.0),
-            rng.uniform(*PEG_HEIGHTS),
-        )
+        """A uniform place for a peg, clear of the other bodies' starting places (drawn
+        again where it is not: a scene with the squishy alone draws once)."""
+        while True:
+            x, y = rng.uniform(1.0, self.arena[0] - 1.0), rng.uniform(*PEG_HEIGHTS)
+            if self._peg_is_clear(x, y):
+                return x, y
+
+    def _peg_is_clear(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
+        """Whether a peg centred at (x, y) (m; arrays that broadcast) is clear of every
+        other body's starting box, in their broadcast shape."""
+        reach = PEG_SIZE / np.sqrt(2.0)  # half the width and height of the diamond
+        x, y, b = np.asarray(x)[..., None], np.asarray(y)[..., None], self.other_boxes
+        clear = (x + reach < b[:, 0]) | (b[:, 2] < x - reach)
+        return (clear | (y + reach < b[:, 1]) | (b[:, 3] < y - reach)).all(axis=-1)
+
+    def _peg_fits_somewhere(self) -> bool:
+        """Whether some place on a 1 cm grid of the pegs' range is clear (so that
+        `_peg_position` ends)."""
+        x = np.arange(1.0, self.arena[0] - 1.0, 0.01)
+        y = np.arange(PEG_HEIGHTS[0], PEG_HEIGHTS[1], 0.01)
+        return bool(self._peg_is_clear(x[:, None], y[None, :]).any())
 
     # --- step ----------------------------------------------------------------------
 

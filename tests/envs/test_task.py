@@ -366,10 +366,11 @@ def _boxes(points: np.ndarray) -> np.ndarray:
     return np.concatenate([points.min(axis=0), points.max(axis=0)])
 
 
-def test_the_squishy_spawns_clear_of_the_other_bodies():
+def test_the_squishy_and_the_pegs_start_clear_of_the_other_bodies():
     # The bundled "boxes" scene: its first box is the squishy, and three of the other
-    # seven start at the spawn height. Before, 4 of 6 resets put it up to 38 cm inside one.
-    task = DropTask(8, TaskConfig(scene="boxes"))
+    # seven start at the spawn height. Before, 4 of 6 resets put it up to 38 cm inside
+    # one, and three of them reach down into the pegs' heights.
+    task = DropTask(8, TaskConfig(scene="boxes", num_pegs=8))
     assert len(task.spawn_intervals) > 1
     ranges = task.world.model.body_point_ranges
     spawns = []
@@ -377,6 +378,8 @@ def test_the_squishy_spawns_clear_of_the_other_bodies():
         task.reset(
             np.ones(8, dtype=bool), [np.random.default_rng([seed, w]) for w in range(8)], None
         )
+        # No point inside a body or a static, no static vertex inside a body.
+        np.testing.assert_array_equal(task.world.health(task.state)["max_penetration"], 0.0)
         for w in range(8):
             x = task.state.positions[w]
             squishy = _boxes(x[task.points])
@@ -395,6 +398,15 @@ def test_the_squishy_spawns_clear_of_the_other_bodies():
 
 def test_a_scene_with_no_room_to_spawn_is_refused():
     scene = load_scene("default").spec
-    wall = {"name": "wall", "builder": "rectangle", "center": [5.0, 5.8], "size": [9.5, 0.4]}
+
+    def with_wall(center_y: float, height: float) -> dict:
+        wall = {"name": "wall", "builder": "rectangle", "center": [5.0, center_y],
+                "size": [9.5, height]}  # fmt: skip
+        return {**scene, "bodies": [*scene["bodies"], wall]}
+
     with pytest.raises(ValueError, match=r"spawns at height 5\.8 m"):
-        DropTask(1, TaskConfig(scene={**scene, "bodies": [*scene["bodies"], wall]}))
+        DropTask(1, TaskConfig(scene=with_wall(5.8, 0.4)))
+    in_the_pegs_way = with_wall(3.0, 3.0)  # 1.5 to 4.5 m high, below the spawn
+    DropTask(1, TaskConfig(scene=in_the_pegs_way))  # no pegs, so no problem
+    with pytest.raises(ValueError, match=r"pegs go at heights 1\.8 to 4\.2 m"):
+        DropTask(1, TaskConfig(scene=in_the_pegs_way, num_pegs=1))
