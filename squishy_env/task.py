@@ -131,20 +131,17 @@ def task_scene(config: TaskConfig) -> Scene:
     return Scene(spec)
 
 
-def clear_spawn_intervals(
-    offsets: np.ndarray, others: Sequence[np.ndarray], width: float
-) -> np.ndarray:
+def clear_spawn_intervals(offsets: np.ndarray, others: np.ndarray, width: float) -> np.ndarray:
     """The spawn x (m) at which the squishy, its points at `offsets` (P, 2) m from
-    (x, SPAWN_HEIGHT), is clear of every other body's starting points (each (Q, 2) m,
-    by bounding box), within SPAWN_MARGIN of the walls of an arena `width` m wide:
-    disjoint [low, high] ranges, shape (k, 2), in order. A scene whose bodies start in
-    the squishy's way everywhere is refused (it would start every episode with the
-    bodies inside each other)."""
+    (x, SPAWN_HEIGHT), is clear of every other body's starting box (`others`, rows
+    (xmin, ymin, xmax, ymax) m), within SPAWN_MARGIN of the walls of an arena `width` m
+    wide: disjoint [low, high] ranges, shape (k, 2), in order. A scene whose bodies
+    start in the squishy's way everywhere is refused (it would start every episode with
+    the bodies inside each other)."""
     left, right = offsets[:, 0].min(), offsets[:, 0].max()
     bottom, top = SPAWN_HEIGHT + offsets[:, 1].min(), SPAWN_HEIGHT + offsets[:, 1].max()
     free = [(SPAWN_MARGIN, width - SPAWN_MARGIN)]
-    for points in others:
-        (xmin, ymin), (xmax, ymax) = points.min(axis=0), points.max(axis=0)
+    for xmin, ymin, xmax, ymax in others:
         if ymax < bottom or ymin > top:
             continue
         blocked_low, blocked_high = xmin - right, xmax - left
@@ -200,17 +197,17 @@ class DropTask:
         self.spawn_offset = layout.initial_positions[self.points] - layout.initial_positions[
             self.points
         ].mean(axis=0)
-        others = [layout.initial_positions[a:b] for a, b in model.body_point_ranges[1:]]
+        x0 = layout.initial_positions
+        self.other_boxes = np.array(
+            [[*x0[a:b].min(axis=0), *x0[a:b].max(axis=0)] for a, b in model.body_point_ranges[1:]]
+        ).reshape(-1, 4)
+        """m, (B - 1, 4): (xmin, ymin, xmax, ymax) of every other body's starting place."""
         self.spawn_intervals = clear_spawn_intervals(
-            self.spawn_offset, others, float(self.arena[0])
+            self.spawn_offset, self.other_boxes, float(self.arena[0])
         )
         """m, (k, 2): the ranges of spawn x where the squishy starts clear of every other
         body's starting place."""
         self.spawn_room = float(np.sum(self.spawn_intervals[:, 1] - self.spawn_intervals[:, 0]))
-        self.other_boxes = np.array(
-            [[*points.min(axis=0), *points.max(axis=0)] for points in others]
-        ).reshape(-1, 4)
-        """m, (B - 1, 4): (xmin, ymin, xmax, ymax) of every other body's starting place."""
         if config.num_pegs and not self._peg_fits_somewhere():
             raise ValueError(
                 "scene: pegs go at heights 1.8 to 4.2 m, and the other bodies' starting "
