@@ -17,7 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from squishy_env.physics.forces import outline_area
+from squishy_env.physics.health import inverted_bodies, world_is_finite
 from squishy_env.physics.packing import array2, array3, pack, scalar, vector
 from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.world import advance_world, step_inputs, uncounted
@@ -491,10 +491,7 @@ def unpacked_task(buffers):
 def measure(positions, velocities, w, squishy: Squishy, pad_x):
     """(centroid x, y, velocity x, y, touching, strain, finite) of world w."""
     cx = cy = vx = vy = 0.0
-    finite = True
-    for p in range(positions.shape[1]):
-        for d in range(2):
-            finite &= np.isfinite(positions[w, p, d]) and np.isfinite(velocities[w, p, d])
+    finite = world_is_finite(positions[w], velocities[w])
     touching = False
     for p in range(squishy.start, squishy.stop):
         x, y = positions[w, p, 0], positions[w, p, 1]
@@ -514,16 +511,6 @@ def measure(positions, velocities, w, squishy: Squishy, pad_x):
     if not finite:
         strain = MAX_REPORTED_STRAIN
     return cx / n, cy / n, vx / n, vy / n, touching, strain, finite
-
-
-@njit(cache=True)
-def some_body_inverted(x: np.ndarray, m) -> bool:
-    """Whether any body's outline in positions `x` (P, 2) is inside out (signed area <= 0):
-    the squishy's or another's, either way the world's physics is no longer sound."""
-    inverted = False
-    for body in range(m.body_outline_ranges.shape[0]):
-        inverted |= outline_area(x, m, body) <= 0.0
-    return inverted
 
 
 @njit(cache=True)
@@ -626,7 +613,8 @@ def judge_step(w, positions, velocities, actions, squishy, pad_x, e, m) -> None:
     or -5 off it; -5 instead of all that when the physics is unstable.
     """
     cx, cy, vx, vy, touching, strain, finite = measure(positions, velocities, w, squishy, pad_x[w])
-    e.unstable[w] = not finite or some_body_inverted(positions[w], m)
+    # Any body inside out, the squishy or another: the world's physics is no longer sound.
+    e.unstable[w] = not finite or inverted_bodies(positions[w], m) > 0
     if e.unstable[w]:
         e.reward[w] = OFF_PAD_PENALTY
         e.settled[w] = e.success[w] = False

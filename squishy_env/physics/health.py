@@ -310,6 +310,16 @@ def world_is_finite(x: np.ndarray, v: np.ndarray) -> bool:
 
 
 @njit(cache=True)
+def inverted_bodies(x: np.ndarray, m: Model) -> int:
+    """How many bodies' outlines in positions `x` (P, 2) are inside out (signed area <= 0)."""
+    inverted = 0
+    for b in range(m.body_outline_ranges.shape[0]):
+        if outline_area(x, m, b) <= 0.0:
+            inverted += 1
+    return inverted
+
+
+@njit(cache=True)
 def health_figures(positions, velocities, m: Model, static_vertices, static_boxes):
     """Per world: (finite (W,) bool, max_penetration (W,) m, inverted_bodies (W,) int).
 
@@ -331,9 +341,7 @@ def health_figures(positions, velocities, m: Model, static_vertices, static_boxe
         finite[w] = world_is_finite(positions[w], velocities[w])
         if not finite[w]:
             continue
-        for b in range(num_bodies):
-            if outline_area(positions[w], m, b) <= 0.0:
-                inverted[w] += 1
+        inverted[w] = inverted_bodies(positions[w], m)
         depth[w] = world_penetration(
             positions[w], m, static_vertices[w], static_boxes[w], loop, boxes
         )
