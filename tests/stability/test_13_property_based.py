@@ -13,19 +13,20 @@ pressure under implicit Euler, which treats them explicitly) the run fails: that
 method's energy error on an undamped mode is bounded for a given modal energy (about
 omega h / 2 of it), but the pushes raise that energy without limit when nothing
 dissipates it, and the error grows with it. An undamped blob in free space, no contacts
-at all, exceeds the energy bound within 2,000 steps, and an undamped, perfectly elastic,
-frictionless one turns non-finite (the strict xfail below); velocity Verlet and RK4 pass
-both (the tests below). Drawing undamped bodies for the other integrators only moved the
-derandomized examples onto a known limitation (an e = 1 blob under RK4 just over the
-bound). A drawn scene the build refuses (forward Euler on undamped forces: unstable at
-every step) is not a valid scene and is rejected. The examples are derandomized, so the
-default run is the same every time. Random (not derandomized) runs of 150 examples find
-more, listed in docs/stability.md: nearly elastic (e ~ 0.95), lightly damped stiff boxes
-whose energy grows at impact beyond the bound; a light stiff blob under implicit Euler
-at one large substep that gained energy in its floor and wall contacts, with no pushes
-at all (fixed: implicit Euler now limits how far a point travels per piece of a
-substep; the test below); and a pressure ring whose first inflation exceeds the bound,
-which does not count the pressure's stored energy in the scale it is a fraction of.
+at all, exceeds the energy bound within 2,000 steps. An undamped, perfectly elastic,
+frictionless one in the arena used to turn non-finite; since every integrator cuts a
+substep into pieces it stays finite under each (the test below). Drawing undamped bodies
+for the other integrators only moved the derandomized examples onto a known limitation
+(an e = 1 blob under RK4 just over the bound). A drawn scene the build refuses (forward
+Euler on undamped forces: unstable at every step) is not a valid scene and is rejected.
+The examples are derandomized, so the default run is the same every time. Random (not
+derandomized) runs of 150 examples find more, listed in docs/stability.md: nearly
+elastic (e ~ 0.95), lightly damped stiff boxes whose energy grows at impact beyond the
+bound; a light stiff blob under implicit Euler at one large substep that gained energy
+in its floor and wall contacts, with no pushes at all (fixed: implicit Euler now limits
+how far a point travels per piece of a substep; the test below); and a pressure ring
+whose first inflation exceeds the bound, which does not count the pressure's stored
+energy in the scale it is a fraction of.
 """
 
 from __future__ import annotations
