@@ -513,3 +513,15 @@ def load_scene(source: str | Path | Mapping[str, Any]) -> Scene:
     if not isinstance(spec, Mapping):
         raise ValueError(f"{path}: a scene file must hold a mapping of keys")
     return Scene(spec)
+
+
+RECOVERY_KEYS = ("shape_stiffness", "area_floor")
+"""The body keys of the recovery effects (shape matching, the area floor)."""
+
+
+def plain_bodies(spec: Mapping[str, Any]) -> dict[str, Any]:
+    """The scene `spec` with every body made plain: its `RECOVERY_KEYS` removed, so
+    that only its springs (and gas) hold its shape. For comparing what the recovery
+    effects buy a scene (docs/stability.md)."""
+    bodies = [{k: v for k, v in body.items() if k not in RECOVERY_KEYS} for body in spec["bodies"]]
+    return {**spec, "bodies": bodies}

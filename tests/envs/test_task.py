@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from squishy_env.physics import load_scene
+from squishy_env.physics.scene import plain_bodies
 from squishy_env.task import PAD_WIDTH, DropTask, TaskConfig
 from tests.envs.conftest import (
     CONFIGS,
@@ -247,10 +248,11 @@ def test_non_finite_position_is_unstable(make_env):
     assert terminated and info["physics_unstable"] and env.observation_space.contains(obs)
 
 
-@pytest.mark.parametrize(("scene", "body"), [("default", 0), ("boxes", 0), ("boxes", 3)])
-def test_a_body_turned_inside_out_is_unstable(make_env, scene, body):
+@pytest.mark.parametrize(("boxes", "body"), [(False, 0), (True, 0), (True, 3)])
+def test_a_body_turned_inside_out_is_unstable(make_env, boxes, body):
     # The squishy or any other body: a mirrored outline is a world gone wrong either way.
-    env = make_env(scene=scene)
+    # The boxes plain: the bundled boxes' shape matching turns a mirrored box back.
+    env = make_env(scene=plain_bodies(load_scene("boxes").spec) if boxes else "default")
     env.reset(seed=0)
     task = env.unwrapped.task
     obs, _, terminated, _, info = env.step(np.zeros(2, np.float32))

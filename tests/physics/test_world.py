@@ -11,10 +11,11 @@ import sys
 import numpy as np
 import pytest
 
-from squishy_env.physics import Scene
+from squishy_env.physics import Scene, load_scene
 from squishy_env.physics.contacts import CONTACT_STAGES
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.integrators import INTEGRATORS
+from squishy_env.physics.scene import RECOVERY_KEYS, plain_bodies
 from squishy_env.physics.world import (
     MAX_TRAVEL_PIECES,
     PARALLEL_MIN_WORLDS,
@@ -117,6 +118,18 @@ def test_stages_inferred_from_the_scene_contents():
         [H.rectangle("a", (1.0, 1.0), friction=0.0), H.rectangle("b", (3.0, 1.0), friction=0.0)]
     )
     assert H.build(frictionless).stages == ("springs", "semi_implicit_euler", "body_contacts")
+
+
+def test_the_boxes_scene_runs_the_recovery_effects_and_its_plain_copy_does_not():
+    bundled = load_scene("boxes")
+    plain = plain_bodies(bundled.spec)
+    assert {"shape_matching", "area_floor"} <= set(bundled.build().stages)
+    assert not {"shape_matching", "area_floor"} & set(Scene(plain).build().stages)
+    for body, plain_body in zip(bundled.spec["bodies"], plain["bodies"], strict=True):
+        assert plain_body == {k: v for k, v in body.items() if k not in RECOVERY_KEYS}
+    assert {k: v for k, v in plain.items() if k != "bodies"} == {
+        k: v for k, v in bundled.spec.items() if k != "bodies"
+    }
 
 
 @pytest.mark.parametrize(

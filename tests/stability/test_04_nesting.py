@@ -14,13 +14,20 @@ from __future__ import annotations
 import pytest
 
 from squishy_env.physics.contacts import point_in_polygon
+from squishy_env.physics.scene import load_scene
 from tests.stability.scenario import Run, box, scene
 
 DEMO = {"mass": 1.0, "stiffness": 500.0, "damping": 5.0}
 """The demo's boxes: 1 kg (its points have mass 1 each, 4 per box; here 1 kg per box)."""
-HEAVY = {"mass": 4.0, "stiffness": 2000.0, "damping": 5.0}
-"""The `boxes` scene's boxes."""
 PROTECTED = {"shape_stiffness": 2000.0, "area_floor": 0.3}
+"""Shape matching (N/m) and an area floor (fraction of the rest area)."""
+BOXES_SCENE = {
+    key: load_scene("boxes").spec["bodies"][0][key]
+    for key in ("mass", "stiffness", "damping", "shape_stiffness", "area_floor")
+}
+"""The bundled `boxes` scene's boxes: 4 kg, 2000 N/m, protected as above."""
+HEAVY = {key: BOXES_SCENE[key] for key in ("mass", "stiffness", "damping")}
+"""The same boxes without their protection."""
 
 
 def _drop(speed: float, material: dict, **keys) -> dict:
@@ -96,15 +103,15 @@ def test_heavy_boxes_never_nest(speed):
 
 
 @pytest.mark.parametrize("speed", NEAR_30)
-def test_heavy_protected_boxes_never_nest_near_30_m_s(speed):
-    _check(Run(_drop(speed, {**HEAVY, **PROTECTED})))
+def test_the_boxes_scene_boxes_never_nest_near_30_m_s(speed):
+    _check(Run(_drop(speed, BOXES_SCENE)))
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="the plain 4 kg boxes near 30 m/s (from about 22 m/s): the big box is crushed "
-    "flat and held flat by the small one, its area's sign flipping by rounding (see the "
-    "demo boxes); the protected boxes pass at all five",
+    reason="the boxes scene's 4 kg boxes without their protection, near 30 m/s (from "
+    "about 22 m/s): the big box is crushed flat and held flat by the small one, its area's "
+    "sign flipping by rounding (see the demo boxes); with it they pass at all five",
 )
 def test_heavy_plain_boxes_never_nest_near_30_m_s():
     for speed in NEAR_30:
