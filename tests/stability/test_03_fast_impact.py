@@ -10,7 +10,8 @@ The default body survives 30 m/s impacts straight down as it is, at 8 substeps a
 16. At 100 m/s it is crushed flat: into the floor it came through at 8 substeps by luck
 and turns inside out at 12, 16 or 24; into the thin platform, or obliquely at 30 m/s,
 it keeps a local fold of its rim (a folded rim is an equilibrium of its springs):
-strict xfails. The recovery effects (an area floor against flattening, shape matching
+strict xfails; it still never tunnels, stays finite and gains no energy (a test with
+the inversion check off). The recovery effects (an area floor against flattening, shape matching
 to restore the shape) make it survive every case, at 8 substeps and at 24.
 """
 
@@ -33,22 +34,29 @@ def _impact(speed: float, target: str, angle: float, substeps: int = 8, **body) 
     return scene([squishy], statics=statics, substeps=substeps)
 
 
-def _run_and_check(run: Run, target: str) -> None:
-    """10 s with every per-step check, plus: no point ever passes from above the
-    platform to below it while within its width (a tunnel), nor is ever inside it; then
-    on (a body sent off at an angle rolls for a while) until it is at rest."""
+def _fly(run: Run, target: str) -> None:
+    """10 s with every per-step check, plus: no point ever below the floor, and none
+    ever passes from above the platform to below it while within its width (a tunnel),
+    nor is ever inside it."""
     side = np.zeros(run.model.num_points)  # +1 above, -1 below, 0 beside
     for _ in range(600):
         run.step()
+        x = run.state.positions[0]
+        assert x[:, 1].min() > 0.0, f"step {run.steps}: a point is below the floor"
         if target != "platform":
             continue
-        x = run.state.positions[0]
         within = (x[:, 0] > PLATFORM["x"][0]) & (x[:, 0] < PLATFORM["x"][1])
         now = np.where(x[:, 1] >= PLATFORM["top"], 1.0, 0.0)
         now = np.where(x[:, 1] <= PLATFORM["bottom"], -1.0, now)
         assert not (within & (now == 0.0)).any(), f"step {run.steps}: a point is inside"
         assert not (within & (side * now < 0)).any(), f"step {run.steps}: a point tunnelled"
         side = np.where(within, now, 0.0)
+
+
+def _run_and_check(run: Run, target: str) -> None:
+    """`_fly`, then on (a body sent off at an angle rolls for a while) until it is at
+    rest, with the at-rest checks."""
+    _fly(run, target)
     run.run_until_rest(3000)
     run.assert_energy_bounded()
     run.assert_at_rest_and_clean()
@@ -78,6 +86,16 @@ def test_a_100_m_s_impact_into_the_floor_leaves_the_default_body_whole():
 @pytest.mark.xfail(strict=True, reason=FOLDS)
 def test_a_100_m_s_impact_into_the_platform_leaves_the_default_body_whole():
     _run_and_check(Run(_impact(100.0, "platform", 0.0)), "platform")
+
+
+@pytest.mark.parametrize(("target", "substeps"), [("floor", 16), ("platform", 8)])
+def test_a_100_m_s_impact_never_tunnels_the_default_body(target, substeps):
+    # Crushed, the plain body inverts or keeps a fold (the strict xfails above), so its
+    # inversion is not checked here; but no point goes into or through the platform or
+    # the floor, the state stays finite and the energy bounded.
+    run = Run(_impact(100.0, target, 0.0, substeps), check_inversion=False)
+    _fly(run, target)
+    run.assert_energy_bounded()
 
 
 @pytest.mark.parametrize("angle", [0.0, 0.3])
