@@ -515,13 +515,20 @@ def load_scene(source: str | Path | Mapping[str, Any]) -> Scene:
     return Scene(spec)
 
 
-RECOVERY_KEYS = ("shape_stiffness", "area_floor")
-"""The body keys of the recovery effects (shape matching, the area floor)."""
+RECOVERY_EFFECTS = {"shape_stiffness": "shape_matching", "area_floor": "area_floor"}
+"""The body keys of the recovery effects, and the effect each one calls for."""
 
 
 def plain_bodies(spec: Mapping[str, Any]) -> dict[str, Any]:
-    """The scene `spec` with every body made plain: its `RECOVERY_KEYS` removed, so
-    that only its springs (and gas) hold its shape. For comparing what the recovery
-    effects buy a scene (docs/stability.md)."""
-    bodies = [{k: v for k, v in body.items() if k not in RECOVERY_KEYS} for body in spec["bodies"]]
-    return {**spec, "bodies": bodies}
+    """The scene `spec` with every body made plain: its `RECOVERY_EFFECTS` keys removed
+    (and those effects from a declared `effects` list), so that only its springs (and
+    gas) hold its shape. For comparing what the recovery effects buy a scene
+    (docs/stability.md)."""
+    plain = dict(spec)
+    plain["bodies"] = [
+        {k: v for k, v in body.items() if k not in RECOVERY_EFFECTS} for body in spec["bodies"]
+    ]
+    if "effects" in spec:
+        recovery = set(RECOVERY_EFFECTS.values())
+        plain["effects"] = [name for name in spec["effects"] if name not in recovery]
+    return plain

@@ -15,7 +15,7 @@ from squishy_env.physics import Scene, load_scene
 from squishy_env.physics.contacts import CONTACT_STAGES
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.integrators import INTEGRATORS
-from squishy_env.physics.scene import RECOVERY_KEYS, plain_bodies
+from squishy_env.physics.scene import RECOVERY_EFFECTS, plain_bodies
 from squishy_env.physics.world import (
     MAX_TRAVEL_PIECES,
     PARALLEL_MIN_WORLDS,
@@ -120,16 +120,21 @@ def test_stages_inferred_from_the_scene_contents():
     assert H.build(frictionless).stages == ("springs", "semi_implicit_euler", "body_contacts")
 
 
-def test_the_boxes_scene_runs_the_recovery_effects_and_its_plain_copy_does_not():
-    bundled = load_scene("boxes")
-    plain = plain_bodies(bundled.spec)
-    assert {"shape_matching", "area_floor"} <= set(bundled.build().stages)
-    assert not {"shape_matching", "area_floor"} & set(Scene(plain).build().stages)
-    for body, plain_body in zip(bundled.spec["bodies"], plain["bodies"], strict=True):
-        assert plain_body == {k: v for k, v in body.items() if k not in RECOVERY_KEYS}
-    assert {k: v for k, v in plain.items() if k != "bodies"} == {
-        k: v for k, v in bundled.spec.items() if k != "bodies"
-    }
+@pytest.mark.parametrize("declared", [False, True])
+def test_the_boxes_scene_runs_the_recovery_effects_and_its_plain_copy_does_not(declared):
+    spec = load_scene("boxes").spec
+    if declared:  # a scene that lists its effects names the recovery ones too
+        spec["effects"] = list(Scene(spec).effects)
+    plain = plain_bodies(spec)
+    recovery = {"shape_matching", "area_floor"}
+    assert recovery <= set(Scene(spec).build().stages)
+    assert not recovery & set(Scene(plain).build().stages)
+    for body, plain_body in zip(spec["bodies"], plain["bodies"], strict=True):
+        assert plain_body == {k: v for k, v in body.items() if k not in RECOVERY_EFFECTS}
+    others = {k: v for k, v in spec.items() if k not in ("bodies", "effects")}
+    assert {k: v for k, v in plain.items() if k not in ("bodies", "effects")} == others
+    if declared:
+        assert plain["effects"] == [e for e in spec["effects"] if e not in recovery]
 
 
 @pytest.mark.parametrize(
