@@ -17,6 +17,7 @@ from typing import Any, NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from squishy_env.physics.contacts import compute_body_boxes
 from squishy_env.physics.health import inverted_bodies, world_is_finite
 from squishy_env.physics.packing import array2, array3, pack, scalar, vector
 from squishy_env.physics.scene import Scene, load_scene
@@ -197,10 +198,9 @@ class DropTask:
         self.spawn_offset = layout.initial_positions[self.points] - layout.initial_positions[
             self.points
         ].mean(axis=0)
-        x0 = layout.initial_positions
-        self.other_boxes = np.array(
-            [[*x0[a:b].min(axis=0), *x0[a:b].max(axis=0)] for a, b in model.body_point_ranges[1:]]
-        ).reshape(-1, 4)
+        starting_boxes = np.empty((model.num_bodies, 4))
+        compute_body_boxes(layout.initial_positions, model, starting_boxes)
+        self.other_boxes = starting_boxes[1:]
         """m, (B - 1, 4): (xmin, ymin, xmax, ymax) of every other body's starting place."""
         self.spawn_intervals = clear_spawn_intervals(
             self.spawn_offset, self.other_boxes, float(self.arena[0])

@@ -364,7 +364,8 @@ def test_the_task_refuses_actions_of_another_shape_or_dtype_before_stepping(acti
     assert np.array_equal(task.state.positions, before)
 
 
-def _boxes(points: np.ndarray) -> np.ndarray:
+def _bounding_box(points: np.ndarray) -> np.ndarray:
+    """(xmin, ymin, xmax, ymax) of `points` (n, 2), m."""
     return np.concatenate([points.min(axis=0), points.max(axis=0)])
 
 
@@ -384,10 +385,10 @@ def test_the_squishy_and_the_pegs_start_clear_of_the_other_bodies():
         np.testing.assert_array_equal(task.world.health(task.state)["max_penetration"], 0.0)
         for w in range(8):
             x = task.state.positions[w]
-            squishy = _boxes(x[task.points])
+            squishy = _bounding_box(x[task.points])
             spawns.append(x[task.points, 0].mean())
             for a, b in ranges[1:]:
-                other = _boxes(x[a:b])
+                other = _bounding_box(x[a:b])
                 apart = (squishy[2] < other[0] or other[2] < squishy[0]
                          or squishy[3] < other[1] or other[3] < squishy[1])  # fmt: skip
                 assert apart, f"world {w}: the squishy spawned at x = {spawns[-1]:.2f} m in a box"

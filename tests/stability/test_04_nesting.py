@@ -14,7 +14,7 @@ from __future__ import annotations
 import pytest
 
 from squishy_env.physics.contacts import point_in_polygon
-from squishy_env.physics.scene import load_scene
+from squishy_env.physics.scene import RECOVERY_EFFECTS, load_scene
 from tests.stability.scenario import Run, box, scene
 
 DEMO = {"mass": 1.0, "stiffness": 500.0, "damping": 5.0}
@@ -26,7 +26,7 @@ BOXES_SCENE = {
     for key in ("mass", "stiffness", "damping", "shape_stiffness", "area_floor")
 }
 """The bundled `boxes` scene's boxes: 4 kg, 2000 N/m, protected as above."""
-HEAVY = {key: BOXES_SCENE[key] for key in ("mass", "stiffness", "damping")}
+HEAVY = {key: value for key, value in BOXES_SCENE.items() if key not in RECOVERY_EFFECTS}
 """The same boxes without their protection."""
 
 
