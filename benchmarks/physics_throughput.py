@@ -206,7 +206,7 @@ def first_step_line(results: list[Result]) -> str:
     return (
         f"First step of each batch, not in the table: {cold}. It is cold (numba compiles, "
         "or loads its on-disk cache) only for the first batch size to use each entry point: "
-        f"world.advance for W < {PARALLEL_MIN_WORLDS}, world.advance_in_parallel for "
+        f"world._advance for W < {PARALLEL_MIN_WORLDS}, world._advance_in_parallel for "
         f"W >= {PARALLEL_MIN_WORLDS}; later batch sizes reuse the loaded code."
     )
 

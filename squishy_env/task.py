@@ -1,8 +1,12 @@
 """The SquishyDrop task, batched: N worlds' observations, rewards and episode ends as
 (N,) arrays. The single env and the vector env are both thin layers over `DropTask`.
 
-This module knows the physics only through `World` (and its compiled `advance_world`, so
-that a task step is one compiled call); it knows nothing of pygame.
+This module knows the physics only through `World`, and through the private names it is
+the one sanctioned caller of outside the physics: the compiled `_advance_world`,
+`_step_inputs` and `World._compiled_inputs`, and the packing helpers, so that a task step
+is one compiled call. Their rule holds here too: an uncounted view is valid only while
+its owner array lives, so it never leaves a compiled call (`_unpacked_task`, too, takes
+the token `_in_compiled_code()`, so Python cannot call it). It knows nothing of pygame.
 """
 
 from __future__ import annotations
@@ -19,9 +23,23 @@ from numba import njit, prange
 
 from squishy_env.physics.contacts import compute_body_boxes
 from squishy_env.physics.health import inverted_bodies, world_is_finite
-from squishy_env.physics.packing import array2, array3, pack, scalar, vector
+from squishy_env.physics.packing import (
+    _array2,
+    _array3,
+    _make_read_only,
+    _pack,
+    _scalar,
+    _vector,
+)
 from squishy_env.physics.scene import Scene, load_scene
-from squishy_env.physics.world import advance_world, step_inputs, uncounted
+from squishy_env.physics.state import State
+from squishy_env.physics.world import (
+    World,
+    _advance_world,
+    _in_compiled_code,
+    _step_inputs,
+    _uncounted,
+)
 
 ACTION_MODES = ("centroid", "points")
 OBS_MODES = ("full", "positions")
@@ -180,9 +198,12 @@ class DropTask:
     def __init__(self, num_worlds: int, config: TaskConfig) -> None:
         self.config = config
         self.scene = task_scene(config)
-        self.world = self.scene.build(num_worlds)
-        self.state = self.world.initial_state()
-        model, layout = self.world.model, self.world.layout
+        self._world = self.scene.build(num_worlds)
+        self._state = self._world.initial_state()
+        self._positions, self._velocities = self._state.positions, self._state.velocities
+        """The arrays `_state` held when last checked: a step checks them again only if
+        a user has put others in their place (see `_state_arrays`)."""
+        model, layout = self._world.model, self._world.layout
         self.num_worlds = num_worlds
         start, stop = model.body_point_ranges[0]
         self.points = slice(int(start), int(stop))
@@ -253,15 +274,17 @@ class DropTask:
         )
         # The compiled kernels take these as packed buffers (see `step_worlds`); the
         # fields here are views of them.
-        (self.squishy, self.episodes, drive), packed = pack(squishy, episodes, drive)
+        (self.squishy, self.episodes, drive), packed = _pack(squishy, episodes, drive)
+        _make_read_only(self.squishy)  # point indices the compiled step trusts
         self._task_buffers = tuple(packed)
+        self._world_inputs = self._world._compiled_inputs
         self.control, self.pad_x, self.wind = drive.control, drive.pad_x, drive.wind
         self.arena = drive.arena
         self._actions = drive.actions
         """The last step's actions, clipped to [-1, 1]."""
         self._observations = np.zeros((num_worlds, self.obs_dim), dtype=np.float32)
         self._full_observation = config.obs_mode == "full"
-        self._step_worlds = step_worlds_in_parallel if self.world.parallel else step_worlds
+        self._step_worlds = step_worlds_in_parallel if self._world.parallel else step_worlds
         e = self.episodes
         self._figures = (
             ("is_success", e.success),
@@ -270,20 +293,46 @@ class DropTask:
             ("touched_down", e.touched_down),
             ("peak_strain", e.peak_strain),
             ("physics_unstable", e.unstable),
-            ("max_penetration", self.world.penetration),
+            ("max_penetration", self._world.penetration),
         )
         """The info figures and the (N,) arrays the compiled step writes them to, built
         once: the single env reads them every step."""
+
+    @property
+    def world(self) -> World:
+        """The batch of worlds the task steps (its own: not replaceable)."""
+        return self._world
+
+    @property
+    def state(self) -> State:
+        """Positions and velocities of every world, (N, P, 2). Not replaceable; write
+        into its arrays, or give it other arrays of the same shape, dtype and layout
+        (checked at the next step or reset)."""
+        return self._state
+
+    def _state_arrays(self) -> tuple[np.ndarray, np.ndarray]:
+        """`state`'s positions and velocities, checked for the compiled code (in full
+        only if they are not the arrays last checked; `ValueError` if unfit)."""
+        state = self._state
+        if state.positions is not self._positions or state.velocities is not self._velocities:
+            self._world.check_state(state)
+            self._positions, self._velocities = state.positions, state.velocities
+        return self._positions, self._velocities
 
     # --- reset ---------------------------------------------------------------------
 
     def reset(
         self, mask: np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping | None
     ) -> None:
-        """Start new episodes in the worlds where `mask` is True, each drawing from its
-        own generator. `options` may fix "spawn_x" (m), "spawn_velocity" ((vx, vy) m/s)
-        and "pad_x" (m) for every reset world."""
+        """Start new episodes in the worlds where `mask` (N,) is True, each drawing from
+        its own generator. `options` may fix "spawn_x" (m), "spawn_velocity" ((vx, vy)
+        m/s) and "pad_x" (m) for every reset world."""
+        mask = np.asarray(mask)
+        if mask.dtype != np.bool_ or mask.shape != (self.num_worlds,):
+            raise ValueError(f"mask must be a bool array of shape ({self.num_worlds},), got "
+                             f"{mask.dtype} {mask.shape}")  # fmt: skip
         fixed = _reset_options(options, self.arena[0])
+        positions, velocities = self._state_arrays()
         for w in np.flatnonzero(mask):
             rng = rngs[w]
             # Draw everything, fixed or not, so an option does not shift later draws.
@@ -295,18 +344,16 @@ class DropTask:
             spawn_x = fixed.get("spawn_x", spawn_x)
             velocity = fixed.get("spawn_velocity", velocity)
             pad_x = fixed.get("pad_x", pad_x)
-            self.state.positions[w] = self.world.layout.initial_positions
-            self.state.velocities[w] = self.world.layout.initial_velocities
-            self.state.positions[w, self.points] = self.spawn_offset + np.array(
-                [spawn_x, SPAWN_HEIGHT]
-            )
-            self.state.velocities[w, self.points] = velocity
-            self.world.place_static(w, self.pad_index, (pad_x, PAD_HEIGHT / 2))
+            positions[w] = self._world.layout.initial_positions
+            velocities[w] = self._world.layout.initial_velocities
+            positions[w, self.points] = self.spawn_offset + np.array([spawn_x, SPAWN_HEIGHT])
+            velocities[w, self.points] = velocity
+            self._world.place_static(w, self.pad_index, (pad_x, PAD_HEIGHT / 2))
             for index, position in zip(self.peg_indices, pegs, strict=True):
-                self.world.place_static(w, index, position)
+                self._world.place_static(w, index, position)
             self.pad_x[w] = pad_x
             self.wind[w] = wind
-        start_episodes(self.state.positions, self.state.velocities, mask, self._task_buffers)
+        start_episodes(positions, velocities, mask, self._task_buffers)
 
     def _peg_position(self, rng: np.random.Generator) -> tuple[float, float]:
         """A uniform place for a peg, clear of the other bodies' starting places (drawn
@@ -346,9 +393,10 @@ class DropTask:
                 f"actions must be a float64 array of shape {self._actions.shape}, got "
                 f"{actions.dtype} {actions.shape}"
             )
-        if not self._step_worlds(actions, self.state.positions, self.state.velocities,
-                                 self._task_buffers, self.world.compiled_inputs,
-                                 self._full_observation, self._observations):  # fmt: skip
+        positions, velocities = self._state_arrays()
+        if not self._step_worlds(actions, positions, velocities, self._task_buffers,
+                                 self._world_inputs, self._full_observation,
+                                 self._observations):  # fmt: skip
             raise ValueError(f"actions must be finite, got {actions}")
         e = self.episodes
         return self._observations.copy(), e.reward.copy(), e.settled | e.unstable
@@ -365,8 +413,9 @@ class DropTask:
 
     def observe(self) -> np.ndarray:
         """Float32 (N, obs_dim), every entry in [-1, 1] (non-finite entries become 0)."""
-        write_observations(self.state.positions, self.state.velocities, self._task_buffers,
-                           self._full_observation, self._observations)  # fmt: skip
+        positions, velocities = self._state_arrays()
+        write_observations(positions, velocities, self._task_buffers, self._full_observation,
+                           self._observations)  # fmt: skip
         return self._observations.copy()
 
     def action_forces(self) -> np.ndarray:
@@ -442,47 +491,49 @@ class Drive(NamedTuple):
 
 
 SQUISHY_ROW = 0
-"""The task packs its Squishy, Episodes and Drive in that order (`packing.pack`): the
+"""The task packs its Squishy, Episodes and Drive in that order (`packing._pack`): the
 table row of each one's first field."""
 EPISODES_ROW = SQUISHY_ROW + len(Squishy._fields)
 DRIVE_ROW = EPISODES_ROW + len(Episodes._fields)
 
 
 @njit(cache=True, inline="always")
-def unpacked_task(buffers):
+def _unpacked_task(buffers, token):
     """(Squishy, Episodes, Drive) from the task's packed buffers (a plain tuple), every
-    array an uncounted view of them (tests check that each field comes back unchanged)."""
-    floats, ints, flags = uncounted(buffers[0]), uncounted(buffers[1]), uncounted(buffers[2])
+    array an uncounted view of them (tests check that each field comes back unchanged);
+    `token` is `_in_compiled_code()` (from Python, numba refuses the call)."""
+    floats, ints = _uncounted(buffers[0], token), _uncounted(buffers[1], token)
+    flags = _uncounted(buffers[2], token)
     table, s, e, d = buffers[3], SQUISHY_ROW, EPISODES_ROW, DRIVE_ROW
     squishy = Squishy(
-        scalar(ints, table, s),  # start
-        scalar(ints, table, s + 1),  # stop
-        array2(ints, table, s + 2),  # spring_points
-        vector(floats, table, s + 3),  # spring_rest_lengths
-        scalar(floats, table, s + 4),  # rest_height
-        scalar(floats, table, s + 5),  # arena_diagonal
+        _scalar(ints, table, s),  # start
+        _scalar(ints, table, s + 1),  # stop
+        _array2(ints, table, s + 2),  # spring_points
+        _vector(floats, table, s + 3),  # spring_rest_lengths
+        _scalar(floats, table, s + 4),  # rest_height
+        _scalar(floats, table, s + 5),  # arena_diagonal
     )
     episodes = Episodes(
-        vector(floats, table, e),  # reward
-        vector(flags, table, e + 1),  # settled
-        vector(flags, table, e + 2),  # unstable
-        vector(flags, table, e + 3),  # touched_down
-        vector(floats, table, e + 4),  # impact_speed
-        vector(ints, table, e + 5),  # settled_steps
-        vector(floats, table, e + 6),  # peak_strain
-        vector(floats, table, e + 7),  # potential
-        array2(floats, table, e + 8),  # centroid_velocity
-        array2(floats, table, e + 9),  # centroid
-        vector(floats, table, e + 10),  # landing_error
-        vector(flags, table, e + 11),  # success
+        _vector(floats, table, e),  # reward
+        _vector(flags, table, e + 1),  # settled
+        _vector(flags, table, e + 2),  # unstable
+        _vector(flags, table, e + 3),  # touched_down
+        _vector(floats, table, e + 4),  # impact_speed
+        _vector(ints, table, e + 5),  # settled_steps
+        _vector(floats, table, e + 6),  # peak_strain
+        _vector(floats, table, e + 7),  # potential
+        _array2(floats, table, e + 8),  # centroid_velocity
+        _array2(floats, table, e + 9),  # centroid
+        _vector(floats, table, e + 10),  # landing_error
+        _vector(flags, table, e + 11),  # success
     )
     drive = Drive(
-        array3(floats, table, d),  # control
-        array2(floats, table, d + 1),  # actions
-        vector(floats, table, d + 2),  # pad_x
-        vector(floats, table, d + 3),  # wind
-        vector(floats, table, d + 4),  # arena
-        scalar(floats, table, d + 5),  # max_force
+        _array3(floats, table, d),  # control
+        _array2(floats, table, d + 1),  # actions
+        _vector(floats, table, d + 2),  # pad_x
+        _vector(floats, table, d + 3),  # wind
+        _vector(floats, table, d + 4),  # arena
+        _scalar(floats, table, d + 5),  # max_force
     )
     return squishy, episodes, drive
 
@@ -524,7 +575,7 @@ def potential(cx: float, cy: float, pad_x: float, squishy: Squishy) -> float:
 @njit(cache=True)
 def start_episodes(positions, velocities, mask, task_buffers) -> None:
     """Fresh episode state for the worlds where `mask` is True."""
-    squishy, e, drive = unpacked_task(task_buffers)
+    squishy, e, drive = _unpacked_task(task_buffers, _in_compiled_code())
     pad_x = drive.pad_x
     for w in range(positions.shape[0]):
         if not mask[w]:
@@ -545,7 +596,7 @@ def step_worlds(actions, positions, velocities, task_buffers, world_inputs, full
                 observations) -> bool:  # fmt: skip
     """One task step of every world, one after another, in one compiled call
     (`step_world` says what a step is); False, with nothing changed, if some action is
-    not finite. `world_inputs` is the world's `compiled_inputs`.
+    not finite. `world_inputs` is the world's `_compiled_inputs`.
 
     One call, with packed buffers (`packing`), since a call from Python costs about
     75 ns per array it is passed: as four calls taking their named tuples' arrays one
@@ -553,7 +604,7 @@ def step_worlds(actions, positions, velocities, task_buffers, world_inputs, full
     """
     if not np.isfinite(actions).all():
         return False
-    inputs = _step_inputs(task_buffers, world_inputs)
+    inputs = _task_step_inputs(task_buffers, world_inputs)
     for w in range(positions.shape[0]):
         step_world(w, actions, positions, velocities, *inputs, full, observations)
     return True
@@ -568,18 +619,19 @@ def step_worlds_in_parallel(actions, positions, velocities, task_buffers, world_
     caller of a parallel function from another module, numba issue 8578.)"""
     if not np.isfinite(actions).all():
         return False
-    inputs = _step_inputs(task_buffers, world_inputs)
+    inputs = _task_step_inputs(task_buffers, world_inputs)
     _step_each_in_parallel(actions, positions, velocities, *inputs, full, observations)
     return True
 
 
 @njit(cache=True, inline="always")
-def _step_inputs(task_buffers, world_inputs):
+def _task_step_inputs(task_buffers, world_inputs):
     """(Squishy, Episodes, Drive, Programs, substeps, h, Model, Workspace): what
     `step_world` takes from the packed buffers of the task and of its world."""
-    squishy, e, drive = unpacked_task(task_buffers)
+    token = _in_compiled_code()
+    squishy, e, drive = _unpacked_task(task_buffers, token)
     substeps, h, buffers = world_inputs
-    programs, m, work = step_inputs(buffers)
+    programs, m, work = _step_inputs(buffers, token)
     return squishy, e, drive, programs, substeps, h, m, work
 
 
@@ -599,7 +651,7 @@ def step_world(w, actions, positions, velocities, squishy, e, drive, programs, s
     """One task step of world `w`, the stages in order: forces from the actions ->
     physics -> judge the step (reward, episode end) -> observe."""
     write_control(w, actions, squishy, drive)
-    advance_world(w, programs, substeps, h, positions, velocities, drive.control, m, work)
+    _advance_world(w, programs, substeps, h, positions, velocities, drive.control, m, work)
     judge_step(w, positions, velocities, drive.actions, squishy, drive.pad_x, e, m)
     observe_world(w, positions, velocities, squishy, drive, full, observations)
 
@@ -672,7 +724,7 @@ def write_control(w, actions, squishy, drive) -> None:
 @njit(cache=True)
 def write_observations(positions, velocities, task_buffers, full, out) -> None:
     """The observation of every world into `out` (N, obs_dim) float32 (`observe_world`)."""
-    squishy, _, drive = unpacked_task(task_buffers)
+    squishy, _, drive = _unpacked_task(task_buffers, _in_compiled_code())
     for w in range(positions.shape[0]):
         observe_world(w, positions, velocities, squishy, drive, full, out)
 

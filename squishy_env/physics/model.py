@@ -7,6 +7,7 @@ Units are SI throughout: metres, kilograms, seconds, newtons.
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -125,6 +126,92 @@ def point_mass_model(
         restitution_threshold=float(restitution_threshold),
         point_rest_offsets=np.zeros((masses.shape[0], 2)),
     )
+
+
+_INDEX_FIELDS = {"spring_points", "body_point_ranges", "body_outline_ranges", "outline_points",
+                 "static_ranges"}  # fmt: skip
+"""The int64 fields of `Model`; every other array field is float64."""
+_SHAPES = {
+    "point_inverse_masses": ("P",),
+    "point_masses": ("P",),
+    "spring_points": ("S", 2),
+    "spring_rest_lengths": ("S",),
+    "spring_stiffness": ("S",),
+    "spring_damping": ("S",),
+    "body_point_ranges": ("B", 2),
+    "body_outline_ranges": ("B", 2),
+    "outline_points": ("E",),
+    "body_restitution": ("B",),
+    "body_friction": ("B",),
+    "body_gas_constants": ("B",),
+    "body_min_areas": ("B",),
+    "static_vertices": ("V", 2),
+    "static_ranges": ("C", 2),
+    "static_boxes": ("C", 4),
+    "static_restitution": ("C",),
+    "static_friction": ("C",),
+    "gravity": (2,),
+    "body_shape_stiffness": ("B",),
+    "body_area_floors": ("B",),
+    "point_rest_offsets": ("P", 2),
+}
+"""The shape of each array field of `Model`, in the sizes its docstring names."""
+_MAY_BE_EMPTY = {"body_shape_stiffness", "body_area_floors", "point_rest_offsets"}
+"""The fields with defaults: empty in a model without shape matching or area floors."""
+_SIZED_BY = {"P": "point_inverse_masses", "S": "spring_points", "B": "body_point_ranges",
+             "E": "outline_points", "C": "static_ranges", "V": "static_vertices"}  # fmt: skip
+
+
+def check_model(model: Model, layout: Layout) -> None:
+    """`ValueError` naming the first field of `model` or `layout` whose type, dtype,
+    shape or index range would let the compiled step read or write outside its arrays
+    (a hand-built model; a scene's are right by construction). Physical values (masses,
+    stiffness) are not checked here: the scene validates those."""
+    for name in ("drag", "restitution_threshold"):
+        value = getattr(model, name)
+        if not isinstance(value, numbers.Real) or isinstance(value, bool):
+            raise ValueError(f"model.{name} must be a number, got {value!r}")
+    for name in _SHAPES:
+        array = getattr(model, name)
+        dtype = np.dtype(np.int64 if name in _INDEX_FIELDS else np.float64)
+        if not isinstance(array, np.ndarray) or array.dtype != dtype or array.ndim == 0:
+            got = f"{array.dtype} {array.shape}" if isinstance(array, np.ndarray) else array
+            raise ValueError(f"model.{name} must be a {dtype} array, got {got!r}")
+    sizes = {size: getattr(model, name).shape[0] for size, name in _SIZED_BY.items()}
+    for name, symbols in _SHAPES.items():
+        shape = tuple(sizes.get(size, size) for size in symbols)
+        allowed = [shape, (0, *shape[1:])] if name in _MAY_BE_EMPTY else [shape]
+        if getattr(model, name).shape not in allowed:
+            raise ValueError(
+                f"model.{name} must have shape {' or '.join(map(str, allowed))} (sizes "
+                f"{sizes}), got {getattr(model, name).shape}"
+            )
+    points = sizes["P"]
+    for name in ("spring_points", "outline_points"):
+        indices = getattr(model, name)
+        if indices.size and not (indices.min() >= 0 and indices.max() < points):
+            raise ValueError(
+                f"model.{name}: point indices must be in [0, {points}), got "
+                f"{indices.min()} to {indices.max()}"
+            )
+    # The contact stages walk outlines and colliders as closed loops of >= 3 vertices.
+    ranges = (("body_point_ranges", points, 0), ("body_outline_ranges", sizes["E"], 3),
+              ("static_ranges", sizes["V"], 3))  # fmt: skip
+    for name, end, fewest in ranges:
+        for row, (start, stop) in enumerate(getattr(model, name)):
+            if not 0 <= start <= start + fewest <= stop <= end:
+                raise ValueError(
+                    f"model.{name}[{row}] must be [start, stop) with start >= 0, stop <= "
+                    f"{end} and at least {fewest} entries, got [{start}, {stop})"
+                )
+    if not len(model.point_rest_offsets) and np.any(model.body_shape_stiffness != 0.0):
+        raise ValueError("model.point_rest_offsets: shape matching needs them, shape (P, 2)")
+    for name, want in (("initial_positions", (points, 2)), ("initial_velocities", (points, 2)),
+                       ("body_names", (sizes["B"],)), ("static_names", (sizes["C"],))):  # fmt: skip
+        if np.shape(getattr(layout, name)) != want:
+            raise ValueError(
+                f"layout.{name} must have shape {want}, got {np.shape(getattr(layout, name))}"
+            )
 
 
 @dataclass(frozen=True)

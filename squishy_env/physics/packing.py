@@ -2,12 +2,16 @@
 
 numba unboxes every array a compiled function is called with, about 75 ns each
 (measured: the 37 arrays of `Model` and `Workspace` took 3.2 us of a one-world step's
-18 us before the step did any work). `pack` copies the fields of named tuples into one
+18 us before the step did any work). `_pack` copies the fields of named tuples into one
 buffer per dtype and returns the same named tuples with their fields as views of
 those buffers, plus a table of where each field lies. Compiled code rebuilds the views
-from the table without copying (`scalar`, `vector`, `array2`, `array3`, `array4`, one
-per number of dimensions, which numba must know when it compiles), so a call passes
+from the table without copying (`_scalar`, `_vector`, `_array2`, `_array3`, `_array4`,
+one per number of dimensions, which numba must know when it compiles), so a call passes
 four arrays however many fields the tuples have.
+
+Private: the rebuilt views trust the table and read without bounds checks. Their
+callers are `world.py` and `task.py` (the one sanctioned caller outside the physics),
+which pack their own tuples and never hand a table of a user's to compiled code.
 """
 
 from __future__ import annotations
@@ -50,7 +54,7 @@ def _as_array(value: object) -> np.ndarray:
     return np.asarray(value, dtype=np.float64)
 
 
-def pack(*groups: tuple) -> tuple[list, Packed]:
+def _pack(*groups: tuple) -> tuple[list, Packed]:
     """Copy the fields of the named tuples `groups` into one buffer per dtype.
 
     Every field is a float, an int, a bool, or an array of one of `DTYPES` with at most
@@ -86,28 +90,37 @@ def pack(*groups: tuple) -> tuple[list, Packed]:
     return packed_groups, Packed(*(buffers[dtype] for dtype in DTYPES), table)
 
 
+def _make_read_only(group: tuple) -> None:
+    """Make the array fields of a packed named tuple read-only for Python (compiled code
+    writes the buffers, which stay writeable): fields the step indexes by must not be
+    changed under it."""
+    for value in group:
+        if isinstance(value, np.ndarray):
+            value.flags.writeable = False
+
+
 @njit(cache=True, inline="always")
-def scalar(buffer: np.ndarray, table: np.ndarray, field: int):
+def _scalar(buffer: np.ndarray, table: np.ndarray, field: int):
     """Field number `field` of a packed tuple, a number."""
     return buffer[table[field, OFFSET]]
 
 
 @njit(cache=True, inline="always")
-def vector(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
+def _vector(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
     """Field number `field` of a packed tuple, a 1-dimensional view of `buffer`."""
     start = table[field, OFFSET]
     return buffer[start : start + table[field, SHAPE]]
 
 
 @njit(cache=True, inline="always")
-def array2(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
+def _array2(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
     """Field number `field` of a packed tuple, a 2-dimensional view of `buffer`."""
     start, n0, n1 = table[field, OFFSET], table[field, SHAPE], table[field, SHAPE + 1]
     return buffer[start : start + n0 * n1].reshape((n0, n1))
 
 
 @njit(cache=True, inline="always")
-def array3(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
+def _array3(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
     """Field number `field` of a packed tuple, a 3-dimensional view of `buffer`."""
     start, n0 = table[field, OFFSET], table[field, SHAPE]
     n1, n2 = table[field, SHAPE + 1], table[field, SHAPE + 2]
@@ -115,7 +128,7 @@ def array3(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def array4(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
+def _array4(buffer: np.ndarray, table: np.ndarray, field: int) -> np.ndarray:
     """Field number `field` of a packed tuple, a 4-dimensional view of `buffer`."""
     start, n0, n1 = table[field, OFFSET], table[field, SHAPE], table[field, SHAPE + 1]
     n2, n3 = table[field, SHAPE + 2], table[field, SHAPE + 3]

@@ -7,16 +7,30 @@ One step of `dt` seconds is `substeps` repetitions of
 (with implicit Euler, then the contacts' corrections spread through its system),
 compiled into one call over all worlds. Stages a scene does not declare are not in the
 programs at all, so they cost nothing; `World.stages` names what runs, in order.
+
+The boundary into compiled code: the compiled step indexes without bounds checks and
+writes its arrays in place, so `World` checks everything it hands over (the model's
+dtypes, shapes and index ranges once, at construction; the state and control at every
+`step`), and the model's arrays are read-only once built. Inside the step the arrays
+are uncounted views (`_uncounted`, below), and their lifetime rule is: an uncounted
+view is valid only while its owner array lives, so it never leaves a compiled call.
+`_uncounted`, `_step_inputs` and `World._compiled_inputs` are private for that reason,
+and their one sanctioned caller outside this module is the task's compiled step
+(`squishy_env.task`), which steps worlds itself. A function that returns uncounted views
+takes a token that only compiled code can make (`_in_compiled_code()`), so a call from
+Python is refused instead of returning views that can outlive their owner.
 """
 
 from __future__ import annotations
 
+import numbers
 from typing import NamedTuple
 
 import numpy as np
 from numba import carray, njit, prange, types
 from numba.core import cgutils
-from numba.extending import intrinsic
+from numba.core.errors import TypingError
+from numba.extending import intrinsic, models, overload, register_model
 
 from squishy_env.physics.contacts import (
     CONTACT_STAGES,
@@ -39,9 +53,17 @@ from squishy_env.physics.integrators import (
     integrator_code,
     spread_contact_corrections,
 )
-from squishy_env.physics.model import Layout, Model
-from squishy_env.physics.packing import array2, array3, array4, pack, scalar, vector
-from squishy_env.physics.state import State
+from squishy_env.physics.model import Layout, Model, check_model
+from squishy_env.physics.packing import (
+    _array2,
+    _array3,
+    _array4,
+    _make_read_only,
+    _pack,
+    _scalar,
+    _vector,
+)
+from squishy_env.physics.state import State, check_state
 
 PARALLEL_MIN_WORLDS = 4
 """Below this many worlds the thread pool costs more than it saves."""
@@ -53,13 +75,17 @@ PARALLEL_MIN_WORLDS = 4
 # functions taking the 24 arrays of `Model`, so those updates were more than half of
 # a step's time (and, on shared arrays, made both threads contend). Inside a step the
 # arrays are therefore uncounted views: the same memory, without a reference count;
-# `World` and `State` own the arrays and outlive the call. A call that neither numba
-# nor LLVM inlines still pays for every array it is passed (about 150 ns for the 24 of
-# `Model`, measured in a compiled loop), so the dispatching stages of every substep
-# (the integrator switch, the default integrators, the force and contact programs)
-# and the static-contact and area-floor stages are inlined into the step, and
-# friction takes only the inverse masses. (Inlining the body-contact stage as well
-# made the two-body scenes slower.)
+# `World` and `State` own the arrays and outlive the call (the lifetime rule in the
+# module docstring). A call that neither numba nor LLVM inlines still pays for every
+# array it is passed (about 150 ns for the 24 of `Model`, measured in a compiled loop),
+# so the dispatching stages of every substep (the integrator switch, the default
+# integrators, the force and contact programs) and the static-contact and area-floor
+# stages are inlined into the step, and friction takes only the inverse masses.
+# (Inlining the body-contact stage as well made the two-body scenes slower.) What makes
+# the views (`_step_inputs`, `task._unpacked_task`) is an inline="always" njit function,
+# not an inlined overload: numba 0.68 loses writes made in a loop through a named tuple
+# that an inlined overload returned (numba issue 10037), and not inlined it cost about
+# 0.7 us a call.
 
 
 @intrinsic
@@ -70,12 +96,51 @@ def _address_as_pointer(typingctx, address):
     return types.voidptr(address), codegen
 
 
-@njit(cache=True)
-def uncounted(a: np.ndarray) -> np.ndarray:
-    """A view of the C-contiguous array `a` that numba does not reference-count."""
-    if not a.flags.c_contiguous:
-        raise ValueError("the step's arrays must be C-contiguous")
-    return carray(_address_as_pointer(a.ctypes.data), a.shape, a.dtype)
+class _CompiledCode(types.Dummy):
+    """The type of `_in_compiled_code()`: no Python object has it (it cannot be boxed)."""
+
+
+register_model(_CompiledCode)(models.OpaqueModel)
+
+
+@intrinsic
+def _in_compiled_code(typingctx):
+    """A token that only compiled code can make (an intrinsic cannot run in Python):
+    functions that return uncounted views take it, so Python cannot call them."""
+
+    def codegen(context, builder, signature, args):
+        return context.get_dummy_value()
+
+    return _CompiledCode("compiled code")(), codegen
+
+
+_COMPILED_ONLY = (
+    "for compiled code only: an uncounted view is valid only while its owner array lives, "
+    "so it must not leave a compiled call"
+)
+
+
+def _uncounted(a: np.ndarray, token) -> np.ndarray:
+    """A view of the C-contiguous, writeable array `a` that numba does not
+    reference-count, for compiled code (`token` is `_in_compiled_code()`)."""
+    raise TypeError(f"_uncounted is {_COMPILED_ONLY}")
+
+
+@overload(_uncounted)
+def _uncounted_compiled(a, token):
+    if not isinstance(token, _CompiledCode):
+        raise TypingError(f"_uncounted is {_COMPILED_ONLY}")
+    if isinstance(a, types.Array) and not a.mutable:
+        # carray makes a writeable view: of read-only memory (a memory map opened
+        # read-only, an immutable bytes) a write through it crashes or corrupts.
+        raise TypingError("_uncounted: no uncounted view of a read-only array")
+
+    def uncounted(a, token):
+        if not a.flags.c_contiguous:
+            raise ValueError("the step's arrays must be C-contiguous")
+        return carray(_address_as_pointer(a.ctypes.data), a.shape, a.dtype)
+
+    return uncounted
 
 
 @njit(cache=True)
@@ -139,17 +204,20 @@ def copy_points(destination: np.ndarray, source: np.ndarray) -> None:
 
 
 @njit(cache=True)
-def advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
+def _advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
     """Advance world `w` by `substeps` substeps of `h` seconds."""
-    xw, vw, fw = uncounted(x[w]), uncounted(v[w]), uncounted(work.forces[w])
-    start_x = uncounted(work.substep_start_positions[w])
-    start_v = uncounted(work.substep_start_velocities[w])
-    vertices, boxes = uncounted(work.static_vertices[w]), uncounted(work.static_boxes[w])
-    loop, start_loop = uncounted(work.loops[w]), uncounted(work.start_loops[w])
-    body_boxes, ints = uncounted(work.body_boxes[w]), uncounted(work.contact_ints[w])
-    floats, scratch = uncounted(work.contact_floats[w]), uncounted(work.scratch[w])
-    controls = uncounted(control[w])
-    forces, contacts = uncounted(programs.forces), uncounted(programs.contacts)
+    token = _in_compiled_code()
+    xw, vw = _uncounted(x[w], token), _uncounted(v[w], token)
+    fw, controls = _uncounted(work.forces[w], token), _uncounted(control[w], token)
+    start_x = _uncounted(work.substep_start_positions[w], token)
+    start_v = _uncounted(work.substep_start_velocities[w], token)
+    vertices = _uncounted(work.static_vertices[w], token)
+    boxes = _uncounted(work.static_boxes[w], token)
+    loop, start_loop = _uncounted(work.loops[w], token), _uncounted(work.start_loops[w], token)
+    body_boxes, scratch = _uncounted(work.body_boxes[w], token), _uncounted(work.scratch[w], token)
+    ints = _uncounted(work.contact_ints[w], token)
+    floats = _uncounted(work.contact_floats[w], token)
+    forces, contacts = _uncounted(programs.forces, token), _uncounted(programs.contacts, token)
     implicit = programs.integrator == IMPLICIT_EULER
     for _ in range(substeps):
         # A point that travels a large part of a body's size in one substep is found
@@ -214,75 +282,77 @@ WORK_ROW = MODEL_ROW + len(Model._fields)
 
 
 @njit(cache=True, inline="always")
-def unpacked_model(floats, ints, table) -> Model:
-    """`Model` from a world's packed buffers (`World.compiled_inputs`), its arrays
+def _unpacked_model(floats, ints, table) -> Model:
+    """`Model` from a world's packed buffers (`World._compiled_inputs`), its arrays
     views of them (tests check that each field comes back unchanged)."""
     return Model(
-        vector(floats, table, MODEL_ROW + 0),  # point_inverse_masses
-        vector(floats, table, MODEL_ROW + 1),  # point_masses
-        array2(ints, table, MODEL_ROW + 2),  # spring_points
-        vector(floats, table, MODEL_ROW + 3),  # spring_rest_lengths
-        vector(floats, table, MODEL_ROW + 4),  # spring_stiffness
-        vector(floats, table, MODEL_ROW + 5),  # spring_damping
-        array2(ints, table, MODEL_ROW + 6),  # body_point_ranges
-        array2(ints, table, MODEL_ROW + 7),  # body_outline_ranges
-        vector(ints, table, MODEL_ROW + 8),  # outline_points
-        vector(floats, table, MODEL_ROW + 9),  # body_restitution
-        vector(floats, table, MODEL_ROW + 10),  # body_friction
-        vector(floats, table, MODEL_ROW + 11),  # body_gas_constants
-        vector(floats, table, MODEL_ROW + 12),  # body_min_areas
-        array2(floats, table, MODEL_ROW + 13),  # static_vertices
-        array2(ints, table, MODEL_ROW + 14),  # static_ranges
-        array2(floats, table, MODEL_ROW + 15),  # static_boxes
-        vector(floats, table, MODEL_ROW + 16),  # static_restitution
-        vector(floats, table, MODEL_ROW + 17),  # static_friction
-        vector(floats, table, MODEL_ROW + 18),  # gravity
-        scalar(floats, table, MODEL_ROW + 19),  # drag
-        scalar(floats, table, MODEL_ROW + 20),  # restitution_threshold
-        vector(floats, table, MODEL_ROW + 21),  # body_shape_stiffness
-        vector(floats, table, MODEL_ROW + 22),  # body_area_floors
-        array2(floats, table, MODEL_ROW + 23),  # point_rest_offsets
+        _vector(floats, table, MODEL_ROW + 0),  # point_inverse_masses
+        _vector(floats, table, MODEL_ROW + 1),  # point_masses
+        _array2(ints, table, MODEL_ROW + 2),  # spring_points
+        _vector(floats, table, MODEL_ROW + 3),  # spring_rest_lengths
+        _vector(floats, table, MODEL_ROW + 4),  # spring_stiffness
+        _vector(floats, table, MODEL_ROW + 5),  # spring_damping
+        _array2(ints, table, MODEL_ROW + 6),  # body_point_ranges
+        _array2(ints, table, MODEL_ROW + 7),  # body_outline_ranges
+        _vector(ints, table, MODEL_ROW + 8),  # outline_points
+        _vector(floats, table, MODEL_ROW + 9),  # body_restitution
+        _vector(floats, table, MODEL_ROW + 10),  # body_friction
+        _vector(floats, table, MODEL_ROW + 11),  # body_gas_constants
+        _vector(floats, table, MODEL_ROW + 12),  # body_min_areas
+        _array2(floats, table, MODEL_ROW + 13),  # static_vertices
+        _array2(ints, table, MODEL_ROW + 14),  # static_ranges
+        _array2(floats, table, MODEL_ROW + 15),  # static_boxes
+        _vector(floats, table, MODEL_ROW + 16),  # static_restitution
+        _vector(floats, table, MODEL_ROW + 17),  # static_friction
+        _vector(floats, table, MODEL_ROW + 18),  # gravity
+        _scalar(floats, table, MODEL_ROW + 19),  # drag
+        _scalar(floats, table, MODEL_ROW + 20),  # restitution_threshold
+        _vector(floats, table, MODEL_ROW + 21),  # body_shape_stiffness
+        _vector(floats, table, MODEL_ROW + 22),  # body_area_floors
+        _array2(floats, table, MODEL_ROW + 23),  # point_rest_offsets
     )
 
 
 @njit(cache=True, inline="always")
-def unpacked_workspace(floats, ints, table) -> Workspace:
-    """`Workspace` from a world's packed buffers, as `unpacked_model`."""
+def _unpacked_workspace(floats, ints, table) -> Workspace:
+    """`Workspace` from a world's packed buffers, as `_unpacked_model`."""
     return Workspace(
-        array3(floats, table, WORK_ROW + 0),  # forces
-        array4(floats, table, WORK_ROW + 1),  # scratch
-        array3(floats, table, WORK_ROW + 2),  # substep_start_positions
-        array3(floats, table, WORK_ROW + 3),  # substep_start_velocities
-        array3(floats, table, WORK_ROW + 4),  # static_vertices
-        array3(floats, table, WORK_ROW + 5),  # static_boxes
-        array3(floats, table, WORK_ROW + 6),  # loops
-        array3(floats, table, WORK_ROW + 7),  # start_loops
-        array3(floats, table, WORK_ROW + 8),  # body_boxes
-        array3(ints, table, WORK_ROW + 9),  # contact_ints
-        array3(floats, table, WORK_ROW + 10),  # contact_floats
-        vector(ints, table, WORK_ROW + 11),  # contact_counts
-        vector(floats, table, WORK_ROW + 12),  # penetration
+        _array3(floats, table, WORK_ROW + 0),  # forces
+        _array4(floats, table, WORK_ROW + 1),  # scratch
+        _array3(floats, table, WORK_ROW + 2),  # substep_start_positions
+        _array3(floats, table, WORK_ROW + 3),  # substep_start_velocities
+        _array3(floats, table, WORK_ROW + 4),  # static_vertices
+        _array3(floats, table, WORK_ROW + 5),  # static_boxes
+        _array3(floats, table, WORK_ROW + 6),  # loops
+        _array3(floats, table, WORK_ROW + 7),  # start_loops
+        _array3(floats, table, WORK_ROW + 8),  # body_boxes
+        _array3(ints, table, WORK_ROW + 9),  # contact_ints
+        _array3(floats, table, WORK_ROW + 10),  # contact_floats
+        _vector(ints, table, WORK_ROW + 11),  # contact_counts
+        _vector(floats, table, WORK_ROW + 12),  # penetration
     )
 
 
 @njit(cache=True, inline="always")
-def unpacked_programs(floats, ints, table) -> Programs:
-    """`Programs` from a world's packed buffers, as `unpacked_model`."""
+def _unpacked_programs(floats, ints, table) -> Programs:
+    """`Programs` from a world's packed buffers, as `_unpacked_model`."""
     return Programs(
-        vector(ints, table, 0), scalar(ints, table, 1), vector(ints, table, 2),
-        scalar(floats, table, 3),
+        _vector(ints, table, 0), _scalar(ints, table, 1), _vector(ints, table, 2),
+        _scalar(floats, table, 3),
     )  # fmt: skip
 
 
 @njit(cache=True, inline="always")
-def step_inputs(buffers):
+def _step_inputs(buffers, token):
     """(Programs, Model, Workspace) from a world's packed buffers (a plain tuple; see
-    `packing`), every array an uncounted view of them."""
-    floats, ints, table = uncounted(buffers[0]), uncounted(buffers[1]), buffers[3]
+    `packing`), every array an uncounted view of them; `token` is `_in_compiled_code()`
+    (from Python, numba refuses the call with a `TypingError`)."""
+    floats, ints = _uncounted(buffers[0], token), _uncounted(buffers[1], token)
+    table = buffers[3]
     return (
-        unpacked_programs(floats, ints, table),
-        unpacked_model(floats, ints, table),
-        unpacked_workspace(floats, ints, table),
+        _unpacked_programs(floats, ints, table),
+        _unpacked_model(floats, ints, table),
+        _unpacked_workspace(floats, ints, table),
     )
 
 
@@ -290,34 +360,34 @@ def step_inputs(buffers):
 def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> None:
     # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
     for w in prange(x.shape[0]):
-        advance_world(w, programs, substeps, h, x, v, control, m, work)
+        _advance_world(w, programs, substeps, h, x, v, control, m, work)
 
 
 @njit(cache=True)
-def advance(x, v, control, inputs) -> None:
+def _advance(x, v, control, inputs) -> None:
     """Advance every world of a batch by one step, one after another: positions `x`
     (m) and velocities `v` (m/s), (worlds, P, 2), in place, under `control` (N, same
-    shape). `inputs` is a world's `compiled_inputs`: (substeps, substep h in s, the
-    buffers of its packed `Programs`, `Model` and `Workspace`), see `step_inputs`.
+    shape). `inputs` is a world's `_compiled_inputs`: (substeps, substep h in s, the
+    buffers of its packed `Programs`, `Model` and `Workspace`), see `_step_inputs`.
 
-    `World.step` checks its arguments and calls this or `advance_in_parallel` (two
+    `World.step` checks its arguments and calls this or `_advance_in_parallel` (two
     entry points, so that a one-world user does not wait for the parallel loop to
     compile: about 35 s cold). Compiled code of another module that steps worlds
-    itself calls `advance_world` in its own loop instead (the task does): numba's
+    itself calls `_advance_world` in its own loop instead (the task does): numba's
     on-disk cache crashes a cached function that calls a parallel one from another
     module (numba issue 8578).
     """
     substeps, h, buffers = inputs
-    programs, m, work = step_inputs(buffers)
+    programs, m, work = _step_inputs(buffers, _in_compiled_code())
     for w in range(x.shape[0]):
-        advance_world(w, programs, substeps, h, x, v, control, m, work)
+        _advance_world(w, programs, substeps, h, x, v, control, m, work)
 
 
 @njit(cache=True)
-def advance_in_parallel(x, v, control, inputs) -> None:
-    """`advance` with the worlds split over numba's threads."""
+def _advance_in_parallel(x, v, control, inputs) -> None:
+    """`_advance` with the worlds split over numba's threads."""
     substeps, h, buffers = inputs
-    programs, m, work = step_inputs(buffers)
+    programs, m, work = _step_inputs(buffers, _in_compiled_code())
     _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work)
 
 
@@ -325,7 +395,8 @@ class World:
     """`num_worlds` copies of one scene, stepped together.
 
     Args:
-        model: the fixed arrays (see `Model`).
+        model: the fixed arrays (see `Model`); checked (`model.check_model`) and copied,
+            and read-only in `World.model`.
         layout: names and initial configuration of the bodies.
         effects: the effects to simulate, names from FORCE_STAGES and CONTACT_STAGES.
         integrator: a name from `integrators.INTEGRATORS`.
@@ -348,8 +419,12 @@ class World:
         if unknown:
             valid = sorted([*FORCE_STAGES, *CONTACT_STAGES])
             raise ValueError(f"unknown effects {unknown}; valid effects: {valid}")
-        if num_worlds < 1:
-            raise ValueError(f"num_worlds must be >= 1, got {num_worlds}")
+        for name, value in (("num_worlds", num_worlds), ("substeps", substeps)):
+            if isinstance(value, bool) or not isinstance(value, numbers.Integral) or value < 1:
+                raise ValueError(f"{name} must be an integer >= 1, got {value!r}")
+        if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not 0.0 < dt < np.inf:
+            raise ValueError(f"dt must be a finite number of seconds > 0, got {dt!r}")
+        check_model(model, layout)
         self.layout = layout
         self.integrator = integrator
         self.dt = float(dt)
@@ -365,32 +440,43 @@ class World:
         )
         self.stages: tuple[str, ...] = (*force_names, integrator, *contact_names)
         """The stages one substep runs, in order."""
-        shape = (num_worlds, model.num_points, 2)
+        shape = (self.num_worlds, model.num_points, 2)
+        self._state_shape = shape
+        """(worlds, points, 2): what `step` takes (not from `model`, which a user can
+        replace: the compiled step reads the packed copy)."""
         self._zero_control = np.zeros(shape)
-        contacts = contact_buffers(model, num_worlds)
+        contacts = contact_buffers(model, self.num_worlds)
         workspace = Workspace(
             forces=np.zeros(shape),
-            scratch=np.zeros((num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
+            scratch=np.zeros((self.num_worlds, SCRATCH_SLOTS, model.num_points, 2)),
             substep_start_positions=np.zeros(shape),
             substep_start_velocities=np.zeros(shape),
-            static_vertices=np.tile(model.static_vertices, (num_worlds, 1, 1)),
-            static_boxes=np.tile(model.static_boxes, (num_worlds, 1, 1)),
+            static_vertices=np.tile(model.static_vertices, (self.num_worlds, 1, 1)),
+            static_boxes=np.tile(model.static_boxes, (self.num_worlds, 1, 1)),
             loops=contacts.loops,
             start_loops=contacts.start_loops,
             body_boxes=contacts.body_boxes,
             contact_ints=contacts.ints,
             contact_floats=contacts.floats,
             contact_counts=contacts.counts,
-            penetration=np.zeros(num_worlds),
+            penetration=np.zeros(self.num_worlds),
         )
         # Programs, Model and Workspace as views of the buffers the step is passed.
-        (self.programs, self.model, self.work), packed = pack(programs, model, workspace)
-        self.compiled_inputs = (self.substeps, self.substep, tuple(packed))
-        """What `advance` takes besides the state and control, for compiled callers
-        (plain tuples: numba checks a named tuple's type on a slow path)."""
-        self.parallel = num_worlds >= PARALLEL_MIN_WORLDS
+        (self.programs, self._model, self.work), packed = _pack(programs, model, workspace)
+        _make_read_only(self.programs)
+        _make_read_only(self._model)
+        self._compiled_inputs = (self.substeps, self.substep, tuple(packed))
+        """What `_advance` takes besides the state and control, for the compiled step
+        here and in the task (plain tuples: numba checks a named tuple's type on a slow
+        path). Private: see the module docstring."""
+        self.parallel = self.num_worlds >= PARALLEL_MIN_WORLDS
         """Whether a step splits the worlds over numba's threads."""
-        self._advance = advance_in_parallel if self.parallel else advance
+        self._advance_batch = _advance_in_parallel if self.parallel else _advance
+
+    @property
+    def model(self) -> Model:
+        """The fixed arrays the step runs on, read-only (a copy of the model given)."""
+        return self._model
 
     @property
     def contacts(self) -> ContactBuffers:
@@ -401,17 +487,32 @@ class World:
             w.contact_counts,
         )  # fmt: skip
 
+    def _collider_range(self, world: int, collider: int) -> tuple[int, int]:
+        """[start, stop) of collider `collider` in the static vertices; `ValueError` for
+        a world or collider that is not there (a negative index would wrap around)."""
+        colliders = len(self._model.static_ranges)
+        for name, index, count in (("world", world, self.num_worlds),
+                                   ("collider", collider, colliders)):  # fmt: skip
+            if not isinstance(index, numbers.Integral) or not 0 <= index < count:
+                raise ValueError(f"{name} must be an integer in [0, {count}), got {index!r}")
+        start, stop = self.model.static_ranges[collider]
+        return int(start), int(stop)
+
     def static_polygon(self, world: int, collider: int) -> np.ndarray:
         """m, (k, 2): collider number `collider` as placed in world `world`."""
-        start, stop = self.model.static_ranges[collider]
+        start, stop = self._collider_range(world, collider)
         return self.work.static_vertices[world, start:stop]
 
     def place_static(self, world: int, collider: int, center: tuple[float, float]) -> None:
         """Move static collider `collider` of world `world` so that the mean of its
-        vertices is at `center` (m). Its shape is the scene's; only the place changes."""
-        start, stop = self.model.static_ranges[collider]
+        vertices is at `center` (m, finite). Its shape is the scene's; only the place
+        changes."""
+        start, stop = self._collider_range(world, collider)
+        center = np.asarray(center, dtype=np.float64)
+        if center.shape != (2,) or not np.isfinite(center).all():
+            raise ValueError(f"center must be a finite (x, y) in m, got {center}")
         reference = self.model.static_vertices[start:stop]
-        placed = reference - reference.mean(axis=0) + np.asarray(center, dtype=np.float64)
+        placed = reference - reference.mean(axis=0) + center
         self.work.static_vertices[world, start:stop] = placed
         self.work.static_boxes[world, collider] = (*placed.min(axis=0), *placed.max(axis=0))
 
@@ -428,6 +529,16 @@ class World:
             np.tile(self.layout.initial_velocities, tile),
         )
 
+    def _readable(self, state: State) -> State:
+        """`state` as C-contiguous float64 arrays (copies where needed) of the step's
+        shape, for the compiled figures; `ValueError` for another shape."""
+        readable = State(
+            np.ascontiguousarray(state.positions, dtype=np.float64),
+            np.ascontiguousarray(state.velocities, dtype=np.float64),
+        )
+        check_state(readable, self._state_shape, writeable=False)
+        return readable
+
     def health(self, state: State) -> dict[str, np.ndarray]:
         """Health figures of every world, (worlds,) arrays, reported rather than printed:
 
@@ -437,9 +548,10 @@ class World:
         - "inverted_bodies": how many bodies have an outline of signed area <= 0;
         - "unstable": not finite, or some body inverted.
         """
+        state = self._readable(state)
         finite, depth, inverted = health_figures(
-            np.ascontiguousarray(state.positions),
-            np.ascontiguousarray(state.velocities),
+            state.positions,
+            state.velocities,
             self.model,
             self.work.static_vertices,
             self.work.static_boxes,
@@ -459,31 +571,34 @@ class World:
 
     def energy(self, state: State) -> dict[str, np.ndarray]:
         """Mechanical energy of every world, J, (worlds,) arrays; see `health.energies`."""
+        state = self._readable(state)
         return energies(self.model, self.stages, state.positions, state.velocities)
 
+    def check_state(self, state: State) -> None:
+        """`ValueError` unless `step` can advance `state` in place: writeable C-contiguous
+        float64 arrays of shape (worlds, points, 2) that do not share memory."""
+        check_state(state, self._state_shape)
+
     def step(self, state: State, control: np.ndarray | None = None) -> None:
-        """Advance `state` in place by `dt` seconds.
+        """Advance `state` in place by `dt` seconds (`ValueError`, with nothing stepped,
+        for a state `check_state` refuses or a bad control).
 
         control: external force on every point, N, shape (worlds, points, 2), held for
             the whole step; needs the "control" effect. None means no force.
         """
-        expected = (self.num_worlds, self.model.num_points, 2)
-        if state.positions.shape != expected or state.velocities.shape != expected:
-            raise ValueError(
-                f"state arrays must have shape {expected}, got positions "
-                f"{state.positions.shape} and velocities {state.velocities.shape}"
-            )
-        for name, array in (("positions", state.positions), ("velocities", state.velocities)):
-            if array.dtype != np.float64 or not array.flags.c_contiguous:
-                raise ValueError(f"state {name} must be a C-contiguous float64 array")
+        check_state(state, self._state_shape)
         if control is None:
             control = self._zero_control
         else:
             if "control" not in self.stages:
                 raise ValueError("control given, but the scene does not declare 'control'")
-            if control.shape != expected:
-                raise ValueError(f"control must have shape {expected}, got {control.shape}")
             control = np.ascontiguousarray(control, dtype=np.float64)
+            if control.shape != self._state_shape:
+                raise ValueError(
+                    f"control must have shape {self._state_shape}, got {control.shape}"
+                )
+            if not control.flags.writeable:  # the compiled step takes writeable arrays
+                control = control.copy()
             if not all_finite(control):
                 raise ValueError("control contains non-finite values")
-        self._advance(state.positions, state.velocities, control, self.compiled_inputs)
+        self._advance_batch(state.positions, state.velocities, control, self._compiled_inputs)

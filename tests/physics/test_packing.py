@@ -1,5 +1,7 @@
 """`packing`: named tuples' fields in one buffer per dtype, rebuilt in compiled code
-unchanged, and the step's and the task's own rebuilds reading every field from its place."""
+unchanged, and the step's and the task's own rebuilds reading every field from its place
+(called here from a compiled function, as only compiled code may, while the world or
+task that owns the buffers lives)."""
 
 from __future__ import annotations
 
@@ -10,9 +12,9 @@ import pytest
 from numba import njit
 
 from squishy_env.physics import Scene
-from squishy_env.physics.packing import array2, array3, array4, pack, scalar, vector
-from squishy_env.physics.world import step_inputs
-from squishy_env.task import DropTask, TaskConfig, unpacked_task
+from squishy_env.physics.packing import _array2, _array3, _array4, _pack, _scalar, _vector
+from squishy_env.physics.world import _in_compiled_code, _step_inputs
+from squishy_env.task import DropTask, TaskConfig, _unpacked_task
 from tests.physics.test_world import _busy_scene
 
 
@@ -35,16 +37,26 @@ class Second(NamedTuple):
 def _rebuilt(floats, ints, flags, table):
     # Rows run on from the first tuple into the second.
     return (
-        scalar(floats, table, 0),
-        scalar(ints, table, 1),
-        vector(floats, table, 2),
-        array2(ints, table, 3),
-        scalar(flags, table, 4),
-        array2(floats, table, 5),
-        vector(flags, table, 6),
-        array3(floats, table, 7),
-        array4(ints, table, 8),
+        _scalar(floats, table, 0),
+        _scalar(ints, table, 1),
+        _vector(floats, table, 2),
+        _array2(ints, table, 3),
+        _scalar(flags, table, 4),
+        _array2(floats, table, 5),
+        _vector(flags, table, 6),
+        _array3(floats, table, 7),
+        _array4(ints, table, 8),
     )
+
+
+@njit
+def _compiled_step_inputs(buffers):
+    return _step_inputs(buffers, _in_compiled_code())
+
+
+@njit
+def _compiled_unpacked_task(buffers):
+    return _unpacked_task(buffers, _in_compiled_code())
 
 
 def _groups() -> tuple[First, Second]:
@@ -65,7 +77,7 @@ def _groups() -> tuple[First, Second]:
 
 def test_the_compiled_views_equal_the_fields_and_share_the_buffers():
     groups = _groups()
-    views, packed = pack(*groups)
+    views, packed = _pack(*groups)
     originals = [value for group in groups for value in group]
     names = [name for group in groups for name in group._fields]
     rebuilt = _rebuilt(*packed)
@@ -90,7 +102,7 @@ def test_the_compiled_views_equal_the_fields_and_share_the_buffers():
 def test_an_array_of_another_dtype_is_refused_by_name(bad):
     first, second = _groups()
     with pytest.raises(TypeError, match="'floats1'"):
-        pack(first._replace(floats1=bad), second)
+        _pack(first._replace(floats1=bad), second)
 
 
 def _fill_distinctly(group: tuple) -> None:
@@ -120,8 +132,8 @@ def test_the_step_reads_every_field_of_programs_model_and_workspace_from_its_pla
     model, _ = Scene(spec).model()
     world = Scene(spec).build(3)
     _fill_distinctly(world.work)
-    *_, buffers = world.compiled_inputs
-    programs, compiled_model, work = step_inputs(buffers)
+    *_, buffers = world._compiled_inputs
+    programs, compiled_model, work = _compiled_step_inputs(buffers)
     _assert_same_fields(world.programs, programs)
     _assert_same_fields(model, compiled_model)
     _assert_same_fields(world.work, work)
@@ -131,7 +143,7 @@ def test_the_task_reads_every_field_of_squishy_episodes_and_drive_from_its_place
     task = DropTask(3, TaskConfig(wind=1.0))
     task.reset(np.ones(3, dtype=bool), [np.random.default_rng(k) for k in range(3)], None)
     _fill_distinctly(task.episodes)
-    squishy, episodes, drive = unpacked_task(task._task_buffers)
+    squishy, episodes, drive = _compiled_unpacked_task(task._task_buffers)
     _assert_same_fields(task.squishy, squishy)
     _assert_same_fields(task.episodes, episodes)
     assert np.array_equal(drive.control, task.control) and np.array_equal(drive.wind, task.wind)
