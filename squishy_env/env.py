@@ -170,6 +170,11 @@ class SquishyDropEnv(gym.Env):
         self._all = np.ones(1, dtype=bool)
         self._renderer = None
 
+    def __getstate__(self) -> dict[str, Any]:
+        # A copy (deepcopy, pickle) makes its own renderer when it renders: a pygame
+        # window or surface is not copied.
+        return {**self.__dict__, "_renderer": None}
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:

@@ -12,6 +12,7 @@ the token `_in_compiled_code()`, so Python cannot call it). It knows nothing of 
 from __future__ import annotations
 
 import copy
+import dataclasses
 import numbers
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -28,6 +29,7 @@ from squishy_env.physics.packing import (
     _array3,
     _make_read_only,
     _pack,
+    _restore,
     _scalar,
     _vector,
 )
@@ -123,7 +125,11 @@ class TaskConfig:
 
 def task_scene(config: TaskConfig) -> Scene:
     """The user's scene plus the pad and pegs, with the `control` effect added."""
-    base = load_scene(config.scene)
+    return drop_scene(load_scene(config.scene), config)
+
+
+def drop_scene(base: Scene, config: TaskConfig) -> Scene:
+    """`base` plus the pad and pegs of `config`, with the `control` effect added."""
     if base.arena_size is None:
         raise ValueError("scene: SquishyDrop needs a scene with an 'arena'")
     spec = copy.deepcopy(base.spec)
@@ -197,7 +203,12 @@ class DropTask:
 
     def __init__(self, num_worlds: int, config: TaskConfig) -> None:
         self.config = config
-        self.scene = task_scene(config)
+        base = load_scene(config.scene)
+        scene_spec = copy.deepcopy(base.spec)
+        self._copy_arguments = (num_worlds, dataclasses.replace(config, scene=scene_spec))
+        """What a copy is built from (`__reduce__`): the scene as its dict, so that a copy
+        does not read a scene file again (it may have changed, or be on another machine)."""
+        self.scene = drop_scene(base, config)
         self._world = self.scene.build(num_worlds)
         self._state = self._world.initial_state()
         self._positions, self._velocities = self._state.positions, self._state.velocities
@@ -318,6 +329,32 @@ class DropTask:
             self._world.check_state(state)
             self._positions, self._velocities = state.positions, state.velocities
         return self._positions, self._velocities
+
+    def __reduce__(self) -> tuple:
+        # Rebuilt through the constructor, so that the named tuples are views of the
+        # new packed buffers (a plain deep copy copies views and buffers apart, and the
+        # copy's step would write where its Python side never reads), then given this
+        # task's contents (`__setstate__`).
+        positions, velocities = self._state_arrays()
+        contents = {
+            "config": self.config,
+            "positions": positions,
+            "velocities": velocities,
+            "world": self._world_inputs[2],
+            "task": self._task_buffers,
+            "observations": self._observations,
+        }
+        return DropTask, self._copy_arguments, contents
+
+    def __setstate__(self, contents: dict[str, Any]) -> None:
+        """Take the contents of a task built from the same arguments: its config, state,
+        world (static placements and work arrays), episodes, drive and observations."""
+        self.config = contents["config"]
+        self._positions[...] = contents["positions"]
+        self._velocities[...] = contents["velocities"]
+        _restore(self._world_inputs[2], contents["world"])
+        _restore(self._task_buffers, contents["task"])
+        self._observations[...] = contents["observations"]
 
     # --- reset ---------------------------------------------------------------------
 

@@ -84,6 +84,10 @@ class SquishyDropVectorEnv(VectorEnv):
         self._needs_reset = np.zeros(num_envs, dtype=bool)
         self._renderers: list = []
 
+    def __getstate__(self) -> dict[str, Any]:
+        # A copy (deepcopy, pickle) makes its own renderer when it renders.
+        return {**self.__dict__, "_renderers": []}
+
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:

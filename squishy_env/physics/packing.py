@@ -16,6 +16,7 @@ which pack their own tuples and never hand a table of a user's to compiled code.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
@@ -97,6 +98,16 @@ def _make_read_only(group: tuple) -> None:
     for value in group:
         if isinstance(value, np.ndarray):
             value.flags.writeable = False
+
+
+def _restore(packed: Sequence[np.ndarray], saved: Sequence[np.ndarray]) -> None:
+    """Copy the buffers of `saved` (a copy's source, pickled or deep-copied; `Packed`
+    or its plain tuple) into `packed`, which must have the same table (the same tuples
+    and shapes): a copy continues from its source's contents."""
+    if not np.array_equal(saved[-1], packed[-1]):
+        raise ValueError("cannot restore packed buffers of another layout (another version?)")
+    for buffer, contents in zip(packed[:-1], saved[:-1], strict=True):
+        buffer[...] = contents
 
 
 @njit(cache=True, inline="always")

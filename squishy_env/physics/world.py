@@ -55,11 +55,13 @@ from squishy_env.physics.integrators import (
 )
 from squishy_env.physics.model import Layout, Model, check_model
 from squishy_env.physics.packing import (
+    Packed,
     _array2,
     _array3,
     _array4,
     _make_read_only,
     _pack,
+    _restore,
     _scalar,
     _vector,
 )
@@ -403,6 +405,9 @@ class World:
         dt: seconds per `step`.
         substeps: integrator substeps per `step` (each of dt / substeps seconds).
         num_worlds: batch size.
+
+    A copy (`copy.deepcopy`, pickling) is a new world of the same scene and contents
+    that steps on exactly like this one, independently of it.
     """
 
     def __init__(
@@ -425,6 +430,8 @@ class World:
         if isinstance(dt, bool) or not isinstance(dt, numbers.Real) or not 0.0 < dt < np.inf:
             raise ValueError(f"dt must be a finite number of seconds > 0, got {dt!r}")
         check_model(model, layout)
+        self._arguments = (layout, tuple(effects), integrator, dt, substeps, num_worlds)
+        """What a copy is built from, with `model` (`__reduce__`)."""
         self.layout = layout
         self.integrator = integrator
         self.dt = float(dt)
@@ -462,16 +469,27 @@ class World:
             penetration=np.zeros(self.num_worlds),
         )
         # Programs, Model and Workspace as views of the buffers the step is passed.
-        (self.programs, self._model, self.work), packed = _pack(programs, model, workspace)
+        (self.programs, self._model, self.work), self._packed = _pack(programs, model, workspace)
         _make_read_only(self.programs)
         _make_read_only(self._model)
-        self._compiled_inputs = (self.substeps, self.substep, tuple(packed))
+        self._compiled_inputs = (self.substeps, self.substep, tuple(self._packed))
         """What `_advance` takes besides the state and control, for the compiled step
         here and in the task (plain tuples: numba checks a named tuple's type on a slow
         path). Private: see the module docstring."""
         self.parallel = self.num_worlds >= PARALLEL_MIN_WORLDS
         """Whether a step splits the worlds over numba's threads."""
         self._advance_batch = _advance_in_parallel if self.parallel else _advance
+
+    def __reduce__(self) -> tuple:
+        # Rebuilt through the constructor, so the named tuples are views of the new
+        # buffers again (a plain deep copy copies views and buffers apart), then given
+        # this world's contents (`__setstate__`).
+        return World, (self._model, *self._arguments), self._packed
+
+    def __setstate__(self, packed: Packed) -> None:
+        """Take the contents of the packed buffers of a world built from the same
+        arguments (static placements, contact records, penetration, work arrays)."""
+        _restore(self._packed, packed)
 
     @property
     def model(self) -> Model:
