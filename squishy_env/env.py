@@ -7,6 +7,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 from gymnasium import spaces
+from gymnasium.error import ResetNeeded
 
 from squishy_env.render import FrameView, SceneView
 from squishy_env.task import DropTask, TaskConfig
@@ -169,6 +170,8 @@ class SquishyDropEnv(gym.Env):
         self.observation_space = observation_space(self.task)
         self._all = np.ones(1, dtype=bool)
         self._renderer = None
+        self._needs_reset = True
+        """Before the first reset and after a terminated step: `step` refuses."""
 
     def __getstate__(self) -> dict[str, Any]:
         # A copy (deepcopy, pickle) makes its own renderer when it renders: a pygame
@@ -180,16 +183,22 @@ class SquishyDropEnv(gym.Env):
     ) -> tuple[np.ndarray, dict[str, Any]]:
         super().reset(seed=seed)
         self.task.reset(self._all, [self.np_random], options)
+        self._needs_reset = False
         if self.render_mode == "human":
             self.render()
         return self.task.observe()[0], {}
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        if self._needs_reset:
+            raise ResetNeeded(
+                "SquishyDrop-v0: the episode has ended (or not begun): call reset() before step()"
+            )
         action = check_action(action, self.action_space)
         observations, reward, terminated = self.task.step(action[None])
+        self._needs_reset = done = bool(terminated[0])
         if self.render_mode == "human":
             self.render()
-        return observations[0], float(reward[0]), bool(terminated[0]), False, self.task.info(0)
+        return observations[0], float(reward[0]), done, False, self.task.info(0)
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:

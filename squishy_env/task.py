@@ -86,6 +86,9 @@ PEG_SIZE = 0.3
 """m: side of the square (diamond-turned) pegs."""
 PEG_HEIGHTS = (1.8, 4.2)
 """m: the range of a peg centre's height."""
+MAX_PEGS = 8
+RESERVED_STATIC_NAMES = frozenset({"pad", *(f"peg{k}" for k in range(MAX_PEGS))})
+"""The task's own statics: a scene's statics may not have these names."""
 REWARD_RANGE = (
     -2.0 * SHAPING_SCALE - CONTROL_COST + OFF_PAD_PENALTY - IMPACT_PENALTY * MAX_TOUCHDOWN_SPEED,
     2.0 * SHAPING_SCALE + LANDING_BONUS,
@@ -115,8 +118,8 @@ class TaskConfig:
             raise ValueError(f"obs_mode must be one of {OBS_MODES}, got {self.obs_mode!r}")
         if isinstance(self.num_pegs, bool) or not isinstance(self.num_pegs, numbers.Integral):
             raise ValueError(f"num_pegs must be an integer, got {self.num_pegs!r}")
-        if not 0 <= self.num_pegs <= 8:
-            raise ValueError(f"num_pegs must be in [0, 8], got {self.num_pegs}")
+        if not 0 <= self.num_pegs <= MAX_PEGS:
+            raise ValueError(f"num_pegs must be in [0, {MAX_PEGS}], got {self.num_pegs}")
         self.num_pegs = int(self.num_pegs)
         if not _is_number(self.wind) or not np.isfinite(self.wind) or self.wind < 0:
             raise ValueError(f"wind must be a finite number >= 0, got {self.wind!r}")
@@ -129,9 +132,18 @@ def task_scene(config: TaskConfig) -> Scene:
 
 
 def drop_scene(base: Scene, config: TaskConfig) -> Scene:
-    """`base` plus the pad and pegs of `config`, with the `control` effect added."""
+    """`base` plus the pad and pegs of `config`, with the `control` effect added; a
+    `ValueError` naming a static of `base` that has one of their names (the task finds
+    its own by name, and would move the user's in their place)."""
     if base.arena_size is None:
         raise ValueError("scene: SquishyDrop needs a scene with an 'arena'")
+    for index, static in enumerate(base.statics):
+        if static["name"] in RESERVED_STATIC_NAMES:
+            raise ValueError(
+                f"scene: statics[{index}] is named {static['name']!r}, a name SquishyDrop "
+                "keeps for its own pad and pegs ('pad', 'peg0' to "
+                f"'peg{MAX_PEGS - 1}'); rename it"
+            )
     spec = copy.deepcopy(base.spec)
     width = base.arena_size[0]
     statics = list(spec.get("statics", []))
@@ -156,16 +168,18 @@ def drop_scene(base: Scene, config: TaskConfig) -> Scene:
     return Scene(spec)
 
 
-def clear_spawn_intervals(offsets: np.ndarray, others: np.ndarray, width: float) -> np.ndarray:
+def clear_spawn_intervals(
+    offsets: np.ndarray, others: np.ndarray, width: float, margin: float = SPAWN_MARGIN
+) -> np.ndarray:
     """The spawn x (m) at which the squishy, its points at `offsets` (P, 2) m from
     (x, SPAWN_HEIGHT), is clear of every other body's starting box (`others`, rows
-    (xmin, ymin, xmax, ymax) m), within SPAWN_MARGIN of the walls of an arena `width` m
-    wide: disjoint [low, high] ranges, shape (k, 2), in order. A scene whose bodies
+    (xmin, ymin, xmax, ymax) m), at least `margin` m from the walls of an arena `width`
+    m wide: disjoint [low, high] ranges, shape (k, 2), in order. A scene whose bodies
     start in the squishy's way everywhere is refused (it would start every episode with
     the bodies inside each other)."""
     left, right = offsets[:, 0].min(), offsets[:, 0].max()
     bottom, top = SPAWN_HEIGHT + offsets[:, 1].min(), SPAWN_HEIGHT + offsets[:, 1].max()
-    free = [(SPAWN_MARGIN, width - SPAWN_MARGIN)]
+    free = [(margin, width - margin)]
     for xmin, ymin, xmax, ymax in others:
         if ymax < bottom or ymin > top:
             continue
@@ -240,6 +254,11 @@ class DropTask:
         """m, (k, 2): the ranges of spawn x where the squishy starts clear of every other
         body's starting place."""
         self.spawn_room = float(np.sum(self.spawn_intervals[:, 1] - self.spawn_intervals[:, 0]))
+        self._fixed_spawn_intervals = clear_spawn_intervals(
+            self.spawn_offset, self.other_boxes, float(self.arena[0]), SPAWN_MARGIN / 2
+        )
+        """m, (k, 2): where a `spawn_x` reset option may put the squishy: clear of the
+        other bodies, and as near the walls as the option's range allows."""
         if config.num_pegs and not self._peg_fits_somewhere():
             raise ValueError(
                 "scene: pegs go at heights 1.8 to 4.2 m, and the other bodies' starting "
@@ -362,13 +381,16 @@ class DropTask:
         self, mask: np.ndarray, rngs: Sequence[np.random.Generator], options: Mapping | None
     ) -> None:
         """Start new episodes in the worlds where `mask` (N,) is True, each drawing from
-        its own generator. `options` may fix "spawn_x" (m), "spawn_velocity" ((vx, vy)
-        m/s) and "pad_x" (m) for every reset world."""
+        its own generator. `options` may fix "spawn_x" (m; clear of the other bodies'
+        starting places), "spawn_velocity" ((vx, vy) m/s) and "pad_x" (m) for every
+        reset world."""
         mask = np.asarray(mask)
         if mask.dtype != np.bool_ or mask.shape != (self.num_worlds,):
             raise ValueError(f"mask must be a bool array of shape ({self.num_worlds},), got "
                              f"{mask.dtype} {mask.shape}")  # fmt: skip
         fixed = _reset_options(options, self.arena[0])
+        if "spawn_x" in fixed:
+            self._check_spawn_is_clear(fixed["spawn_x"])
         positions, velocities = self._state_arrays()
         for w in np.flatnonzero(mask):
             rng = rngs[w]
@@ -391,6 +413,18 @@ class DropTask:
             self.pad_x[w] = pad_x
             self.wind[w] = wind
         start_episodes(positions, velocities, mask, self._task_buffers)
+
+    def _check_spawn_is_clear(self, spawn_x: float) -> None:
+        """`ValueError` if the squishy, spawned at `spawn_x` (m), would start inside
+        another body's starting place (where reset puts every other body)."""
+        if not any(low <= spawn_x <= high for low, high in self._fixed_spawn_intervals):
+            clear = ", ".join(
+                f"[{low:.3g}, {high:.3g}]" for low, high in self._fixed_spawn_intervals
+            )
+            raise ValueError(
+                f"reset option 'spawn_x' {spawn_x:g} m starts the squishy inside another "
+                f"body of the scene; clear spawn x: {clear} m"
+            )
 
     def _peg_position(self, rng: np.random.Generator) -> tuple[float, float]:
         """A uniform place for a peg, clear of the other bodies' starting places (drawn
@@ -801,8 +835,13 @@ def _is_number(value: Any) -> bool:
 
 def _reset_options(options: Mapping | None, width: float) -> dict[str, Any]:
     """The validated `reset` options that fix part of the starting state."""
+    if options is not None and not isinstance(options, Mapping):
+        raise ValueError(
+            "reset options must be a dict (keys spawn_x, spawn_velocity, pad_x) or None, got "
+            f"{type(options).__name__} {options!r:.80}"
+        )
     options = {k: v for k, v in (options or {}).items() if k != "reset_mask"}
-    unknown = sorted(set(options) - {"spawn_x", "spawn_velocity", "pad_x"})
+    unknown = sorted(set(options) - {"spawn_x", "spawn_velocity", "pad_x"}, key=repr)
     if unknown:
         raise ValueError(
             f"unknown reset option {unknown[0]!r}; allowed: spawn_x, spawn_velocity, pad_x"

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import Any
 
 import numpy as np
+from gymnasium.error import ResetNeeded
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
@@ -82,6 +83,8 @@ class SquishyDropVectorEnv(VectorEnv):
         self._rngs = [seeding.np_random()[0] for _ in range(num_envs)]
         self._elapsed = np.zeros(num_envs, dtype=np.int64)
         self._needs_reset = np.zeros(num_envs, dtype=bool)
+        self._started = False
+        """Whether `reset` has run: `step` refuses before it."""
         self._renderers: list = []
 
     def __getstate__(self) -> dict[str, Any]:
@@ -97,6 +100,7 @@ class SquishyDropVectorEnv(VectorEnv):
             if s is not None:
                 self._rngs[i] = seeding.np_random(s)[0]
         self._reset_worlds(np.ones(self.num_envs, dtype=bool), options)
+        self._started = True
         return self.task.observe(), {}
 
     def _seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
@@ -117,7 +121,10 @@ class SquishyDropVectorEnv(VectorEnv):
         self, actions: Any
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, dict[str, Any]]:
         """Step every world. Returns observations (N, obs_dim), rewards (N,),
-        terminations (N,), truncations (N,) and infos (arrays (N,) with `_key` masks)."""
+        terminations (N,), truncations (N,) and infos (arrays (N,) with `_key` masks).
+        `ResetNeeded` before the first `reset`."""
+        if not self._started:
+            raise ResetNeeded("SquishyDropVectorEnv: call reset() before step()")
         actions = check_action(actions, self.action_space)
         # All worlds step in one call; a world due for a NEXT_STEP reset is reset
         # afterwards, which discards its step, as if it had not run.
