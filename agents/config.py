@@ -11,25 +11,59 @@ A config file holds one entry keyed by the env id, as RL Zoo's hyperparameter fi
       policy_kwargs: {net_arch: [64, 64], activation_fn: tanh}
       env_kwargs: {action_mode: centroid}
 
-Every key is checked: an unknown key or a value of the wrong type is a `ValueError`
-naming it. Nothing is evaluated as code (RL Zoo's `policy_kwargs: "dict(...)"` strings
-are not accepted; activation functions are named).
+Every key is checked before any work: an unknown key, a value of the wrong type or out
+of range, or a combination that stable-baselines3 or the env would refuse (or silently
+change) later is a `ValueError` naming it. The entry's key must be an env id this
+project registers (SquishyDrop-v0); `env_kwargs` are checked by the env's own argument
+check (`squishy_env.env.make_config`); `device` needs torch, so `check_device` checks it
+in a pre-flight, not at parse time (importing torch takes seconds). Nothing is evaluated
+as code (RL Zoo's `policy_kwargs: "dict(...)"` strings are not accepted; activation
+functions are named).
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 import types
 import typing
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
+from squishy_env import ENV_ID
+
 ACTIVATIONS = ("tanh", "relu", "elu", "leaky_relu", "gelu", "silu")
 VEC_ENVS = ("native", "dummy", "subproc")
+ENV_IDS = (ENV_ID,)
+"""The env ids this project registers: the only keys a config entry may have."""
+POLICIES = ("MlpPolicy",)
+"""SB3 policies for a flat Box observation (CnnPolicy needs images, MultiInputPolicy dicts)."""
+DEVICE_TYPES = ("cpu", "cuda", "mps")
+"""torch device types stable-baselines3 trains on (besides "auto")."""
+MAX_SEED = 2**32 - 1
+"""SB3 seeds NumPy's global generator with the seed, which takes at most 2**32 - 1."""
+MAX_N_ENVS = 1024
+"""Worlds per run. The native env's throughput grows little past 256 worlds on this
+project's 2 cores (README, Speed); 4x that leaves room for bigger machines, and far more
+only makes each rollout longer and its buffer larger."""
+MAX_SUBPROC_ENVS = 32
+"""Worlds with vec_env: subproc, one process each (about 170 MiB resident apiece)."""
+MAX_ROLLOUT = 2**20
+"""Transitions per rollout (n_steps * n_envs): SB3's buffer holds about 440 bytes of each
+(observations, actions, values, ...) and copies it while training, so 2**20 is already
+about 1 GiB."""
+MAX_VIDEO_EPISODES = 10
+"""The GIF's frames are kept in memory until it is written: up to 250 frames of 1.4 MB
+per episode."""
+ENV_KWARGS_ELSEWHERE = {
+    "render_mode": "the tools set it (training is headless; the GIF renders with rgb_array)",
+    "max_episode_steps": "it is a key of the entry itself, beside env_kwargs",
+}
+"""Env arguments that do not belong in env_kwargs, and where they go instead."""
 
 
 @dataclass
@@ -61,6 +95,20 @@ class PPOArgs:
     use_sde: bool = False
     """Generalised state-dependent exploration."""
 
+    def __post_init__(self) -> None:
+        for name in ("n_steps", "batch_size", "n_epochs"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
+        _check_range("learning_rate", self.learning_rate, low=0.0, low_open=True)
+        _check_range("gamma", self.gamma, low=0.0, high=1.0)
+        _check_range("gae_lambda", self.gae_lambda, low=0.0, high=1.0)
+        _check_range("clip_range", self.clip_range, low=0.0, low_open=True)
+        _check_range("ent_coef", self.ent_coef, low=0.0)
+        _check_range("vf_coef", self.vf_coef, low=0.0)
+        _check_range("max_grad_norm", self.max_grad_norm, low=0.0, low_open=True)
+        if self.target_kl is not None:
+            _check_range("target_kl", self.target_kl, low=0.0, low_open=True)
+
 
 @dataclass
 class PolicyKwargs:
@@ -76,6 +124,26 @@ class PolicyKwargs:
     ortho_init: bool = True
     """Orthogonal initialisation of the weights."""
 
+    def __post_init__(self) -> None:
+        if self.activation_fn not in ACTIVATIONS:
+            raise ValueError(
+                f"policy_kwargs.activation_fn: must be one of {list(ACTIVATIONS)}, "
+                f"got {self.activation_fn!r}"
+            )
+        layers = self.net_arch if isinstance(self.net_arch, dict) else {"": self.net_arch}
+        unknown = sorted(set(layers) - {"", "pi", "vf"})
+        if unknown:
+            # SB3 reads only pi and vf and would drop any other key without a word.
+            raise ValueError(
+                f"policy_kwargs.net_arch.{unknown[0]}: unknown key; allowed keys: ['pi', 'vf']"
+            )
+        for head, sizes in layers.items():
+            where = f"policy_kwargs.net_arch{f'.{head}' if head else ''}"
+            for i, size in enumerate(sizes):
+                if size < 1:
+                    raise ValueError(f"{where}[{i}]: a layer needs >= 1 unit, got {size}")
+        _check_range("policy_kwargs.log_std_init", self.log_std_init)
+
 
 @dataclass
 class TrainConfig:
@@ -86,7 +154,8 @@ class TrainConfig:
     policy: str = "MlpPolicy"
     """SB3 policy name."""
     n_envs: int = 16
-    """Parallel worlds."""
+    """Parallel worlds: at most MAX_N_ENVS (MAX_SUBPROC_ENVS with vec_env subproc), and
+    n_steps * n_envs must be a whole number of minibatches of batch_size."""
     n_timesteps: int = 500_000
     """Total env steps to train for."""
     normalize: bool = True
@@ -94,9 +163,10 @@ class TrainConfig:
     vec_env: str = "native"
     """native (one batched simulator call), dummy or subproc (one env per world)."""
     device: str = "cpu"
-    """torch device; MLP policies run best on the CPU."""
+    """torch device ("cpu", "cuda[:i]", "mps" or "auto"); MLP policies run best on the
+    CPU. `check_device` refuses one this machine lacks, before training starts."""
     seed: int = 0
-    """Seeds the envs (world i gets seed + i), PPO and torch."""
+    """Seeds the envs (world i gets seed + i), PPO and torch; 0 to 2**32 - 1."""
     max_episode_steps: int = 500
     """Truncation length."""
     eval_freq: int = 25_000
@@ -114,16 +184,19 @@ class TrainConfig:
     policy_kwargs: PolicyKwargs = field(default_factory=PolicyKwargs)
     """The policy network."""
     env_kwargs: dict[str, Any] = field(default_factory=dict)
-    """Keyword arguments of the env (see SquishyDropEnv)."""
+    """Keyword arguments of the env (see SquishyDropEnv), checked by the env's own
+    argument check; not render_mode or max_episode_steps (see ENV_KWARGS_ELSEWHERE)."""
 
     def __post_init__(self) -> None:
+        if self.env_id not in ENV_IDS:
+            raise ValueError(
+                f"{self.env_id}: not an env this project registers; the entry's key must be "
+                f"one of {list(ENV_IDS)}"
+            )
+        if self.policy not in POLICIES:
+            raise ValueError(f"policy: must be one of {list(POLICIES)}, got {self.policy!r}")
         if self.vec_env not in VEC_ENVS:
             raise ValueError(f"vec_env: must be one of {list(VEC_ENVS)}, got {self.vec_env!r}")
-        if self.policy_kwargs.activation_fn not in ACTIVATIONS:
-            raise ValueError(
-                f"policy_kwargs.activation_fn: must be one of {list(ACTIVATIONS)}, "
-                f"got {self.policy_kwargs.activation_fn!r}"
-            )
         positive = (
             "n_envs", "n_timesteps", "max_episode_steps", "eval_freq", "eval_episodes",
             "checkpoint_freq",
@@ -131,11 +204,38 @@ class TrainConfig:
         for name in positive:
             if getattr(self, name) < 1:
                 raise ValueError(f"{name}: must be >= 1, got {getattr(self, name)}")
-        if self.video_episodes < 0:
-            raise ValueError(f"video_episodes: must be >= 0, got {self.video_episodes}")
-        for name in ("n_steps", "batch_size", "n_epochs"):
-            if getattr(self.ppo, name) < 1:
-                raise ValueError(f"{name}: must be >= 1, got {getattr(self.ppo, name)}")
+        max_envs = MAX_SUBPROC_ENVS if self.vec_env == "subproc" else MAX_N_ENVS
+        if self.n_envs > max_envs:
+            raise ValueError(
+                f"n_envs: at most {max_envs} with vec_env {self.vec_env}, got {self.n_envs}"
+            )
+        for name in ("seed", "eval_seed"):
+            if not 0 <= getattr(self, name) <= MAX_SEED:
+                raise ValueError(f"{name}: must be in [0, 2**32 - 1], got {getattr(self, name)}")
+        if not 0 <= self.video_episodes <= MAX_VIDEO_EPISODES:
+            raise ValueError(
+                f"video_episodes: must be in [0, {MAX_VIDEO_EPISODES}], got {self.video_episodes}"
+            )
+        self._check_rollout()
+        check_env_kwargs(self.env_kwargs, "env_kwargs")
+
+    def _check_rollout(self) -> None:
+        """batch_size against the rollout of n_steps * n_envs transitions: SB3 asserts
+        batch_size > 1, and only warns when the minibatches do not tile the rollout (a
+        batch_size above it trains on smaller batches than asked); here both are errors."""
+        rollout = self.ppo.n_steps * self.n_envs
+        shape = f"n_steps * n_envs = {self.ppo.n_steps} * {self.n_envs} = {rollout}"
+        if rollout > MAX_ROLLOUT:
+            raise ValueError(f"n_steps * n_envs: at most {MAX_ROLLOUT} transitions, got {shape}")
+        if self.ppo.batch_size < 2:
+            raise ValueError(f"batch_size: must be >= 2 (SB3), got {self.ppo.batch_size}")
+        if rollout % self.ppo.batch_size:
+            divisors = [d for d in range(2, rollout + 1) if rollout % d == 0]
+            nearest = min(divisors, key=lambda d: abs(d - self.ppo.batch_size))
+            raise ValueError(
+                f"batch_size: {self.ppo.batch_size} does not divide the rollout of {shape} "
+                f"transitions into whole minibatches; use a divisor such as {nearest}"
+            )
 
     def to_yaml_entry(self) -> dict[str, Any]:
         """The config as an RL Zoo-style entry {env_id: {...}}: loads back to itself."""
@@ -144,6 +244,66 @@ class TrainConfig:
         entry.update(dataclasses.asdict(entry.pop("ppo")))
         entry["policy_kwargs"] = dataclasses.asdict(self.policy_kwargs)
         return {self.env_id: entry}
+
+
+def _check_range(
+    name: str,
+    value: float,
+    low: float = -math.inf,
+    high: float = math.inf,
+    low_open: bool = False,
+) -> None:
+    """ValueError naming `name` unless `value` is finite and within [low, high] (or
+    (low, high] with `low_open`)."""
+    below = value <= low if low_open else value < low
+    if math.isfinite(value) and not below and value <= high:
+        return
+    if math.isfinite(high):
+        bounds = f" in {'(' if low_open else '['}{low:g}, {high:g}]"
+    elif math.isfinite(low):
+        bounds = f" {'>' if low_open else '>='} {low:g}"
+    else:
+        bounds = ""
+    raise ValueError(f"{name}: must be a finite number{bounds}, got {value!r}")
+
+
+def check_env_kwargs(
+    env_kwargs: Mapping[str, Any],
+    where: str,
+    elsewhere: Mapping[str, str] = ENV_KWARGS_ELSEWHERE,
+) -> None:
+    """ValueError naming `where` unless `env_kwargs` are valid SquishyDrop-v0 arguments
+    for the tools: the env's own check, and none of the arguments in `elsewhere`, which
+    maps each to where it goes instead."""
+    for key, home in elsewhere.items():
+        if key in env_kwargs:
+            raise ValueError(f"{where}.{key}: does not belong here: {home}")
+    from squishy_env.env import make_config
+
+    try:
+        make_config(dict(env_kwargs))
+    except (ValueError, TypeError) as error:
+        raise ValueError(f"{where}: {error}") from None
+
+
+def check_device(device: str) -> None:
+    """ValueError unless torch can train on `device` on this machine ("auto" lets SB3
+    pick). Imports torch (seconds), so it runs as a pre-flight, not at parse time."""
+    if device == "auto":
+        return
+    import torch
+
+    try:
+        parsed = torch.device(device)
+    except (RuntimeError, TypeError) as error:
+        raise ValueError(f"device: {device!r} is not a torch device ({error})") from None
+    if parsed.type not in DEVICE_TYPES:
+        raise ValueError(f"device: must be 'auto' or of type {list(DEVICE_TYPES)}, got {device!r}")
+    try:
+        torch.empty(1, device=parsed)
+    except (RuntimeError, AssertionError, NotImplementedError) as error:
+        reason = str(error).strip().splitlines()[0]
+        raise ValueError(f"device: {device!r} is not available here ({reason})") from None
 
 
 def _check_type(where: str, value: Any, annotation: Any) -> Any:
@@ -189,14 +349,21 @@ def _type_name(annotation: Any) -> str:
 
 
 def _build(
-    cls: type, where: str, values: Mapping[str, Any], allowed: list[str] | None = None
+    cls: type,
+    where: str,
+    values: Mapping[str, Any],
+    allowed: list[str] | None = None,
+    built: Mapping[str, Any] | None = None,
 ) -> Any:
+    """`cls` from `values`, each checked against its type hint, plus the `built` fields
+    (already checked); an unknown key (not in `allowed`) is a ValueError naming it."""
     hints = typing.get_type_hints(cls)
     names = allowed or [f.name for f in dataclasses.fields(cls)]
     unknown = sorted(set(values) - set(names))
     if unknown:
         raise ValueError(f"{where}{unknown[0]}: unknown key; allowed keys: {names}")
-    return cls(**{k: _check_type(f"{where}{k}", v, hints[k]) for k, v in values.items()})
+    checked = {k: _check_type(f"{where}{k}", v, hints[k]) for k, v in values.items()}
+    return cls(**checked, **(built or {}))
 
 
 def parse_config(document: Any) -> TrainConfig:
@@ -217,12 +384,14 @@ def parse_config(document: Any) -> TrainConfig:
         raise ValueError("env_id: give it as the entry's key, not inside the entry")
     # The entry is flat, as in RL Zoo: PPO arguments sit beside the other keys.
     allowed = [f.name for f in dataclasses.fields(TrainConfig) if f.name not in ("env_id", "ppo")]
-    config = _build(TrainConfig, "", entry, allowed + sorted(ppo_names))
-    return dataclasses.replace(config, env_id=env_id, ppo=ppo, policy_kwargs=policy_kwargs)
+    built = {"env_id": env_id, "ppo": ppo, "policy_kwargs": policy_kwargs}
+    return _build(TrainConfig, "", entry, allowed + sorted(ppo_names), built)
 
 
-def load_config(path: str | Path) -> TrainConfig:
-    """Read and validate a config file."""
+def load_config(path: str | Path, keys: Collection[str] | None = None) -> TrainConfig:
+    """Read and validate a config file; with `keys`, only those keys of its entry (the
+    others at their defaults), so that a run's config.yaml can be read for what
+    evaluation needs even if a later version checks its training keys more strictly."""
     path = Path(path)
     if not path.is_file():
         raise ValueError(f"config file {str(path)!r} does not exist")
@@ -230,4 +399,8 @@ def load_config(path: str | Path) -> TrainConfig:
         document = yaml.safe_load(path.read_text())
     except yaml.YAMLError as error:
         raise ValueError(f"{path}: not valid YAML ({error})".replace("\n", " ")) from None
+    if keys is not None and isinstance(document, Mapping) and len(document) == 1:
+        ((env_id, entry),) = document.items()
+        if isinstance(entry, Mapping):
+            document = {env_id: {k: v for k, v in entry.items() if k in keys}}
     return parse_config(document)

@@ -11,7 +11,14 @@ from typing import Any
 import pytest
 import yaml
 
-from agents.config import PolicyKwargs, PPOArgs, TrainConfig, load_config, parse_config
+from agents.config import (
+    PolicyKwargs,
+    PPOArgs,
+    TrainConfig,
+    check_device,
+    load_config,
+    parse_config,
+)
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "configs" / "ppo_squishydrop.yaml"
@@ -271,3 +278,84 @@ def test_cli_with_bad_config_exits_2_with_one_line(tmp_path: Path, text: str, ke
     assert key in lines[0]
     assert "Traceback" not in result.stderr
     assert not (tmp_path / "run").exists()
+
+
+# --- checked before any work: what would fail (or silently change) later ------------------
+
+
+@pytest.mark.parametrize(
+    ("keys", "fragments"),
+    [
+        ({"batch_size": 1}, ["batch_size:", ">= 2"]),
+        ({"n_envs": 16, "batch_size": 100}, ["batch_size:", "does not divide", "4096", "such as"]),
+        ({"n_envs": 4, "batch_size": 2048}, ["batch_size:", "does not divide", "1024"]),
+        ({"n_envs": 10**9}, ["n_envs:", "1024"]),
+        ({"vec_env": "subproc", "n_envs": 64}, ["n_envs:", "32", "subproc"]),
+        ({"n_envs": 1024, "n_steps": 2048, "batch_size": 2048}, ["n_steps * n_envs", "2097152"]),
+        ({"seed": -1}, ["seed:", "2**32 - 1"]),
+        ({"seed": 2**32}, ["seed:", "2**32 - 1"]),
+        ({"eval_seed": -5}, ["eval_seed:"]),
+        ({"video_episodes": 11}, ["video_episodes:", "10"]),
+        ({"policy": "CnnPolicy"}, ["policy:", "MlpPolicy"]),
+        ({"learning_rate": float("nan")}, ["learning_rate:", "finite", "nan"]),
+        ({"learning_rate": 0.0}, ["learning_rate:", "> 0"]),
+        ({"gamma": 1.5}, ["gamma:", "[0, 1]"]),
+        ({"gae_lambda": -0.1}, ["gae_lambda:", "[0, 1]"]),
+        ({"clip_range": 0.0}, ["clip_range:", "> 0"]),
+        ({"ent_coef": -0.01}, ["ent_coef:", ">= 0"]),
+        ({"vf_coef": float("inf")}, ["vf_coef:", "finite"]),
+        ({"max_grad_norm": 0}, ["max_grad_norm:", "> 0"]),
+        ({"target_kl": 0.0}, ["target_kl:", "> 0"]),
+        ({"policy_kwargs": {"log_std_init": float("nan")}}, ["policy_kwargs.log_std_init:"]),
+        ({"policy_kwargs": {"net_arch": [-1]}}, ["policy_kwargs.net_arch[0]:", ">= 1", "-1"]),
+        ({"policy_kwargs": {"net_arch": [64, 0]}}, ["policy_kwargs.net_arch[1]:", "0"]),
+        ({"policy_kwargs": {"net_arch": {"pi": [8], "vf": [-2]}}}, ["net_arch.vf[0]:"]),
+        ({"policy_kwargs": {"net_arch": {"pi": [8], "qf": [8]}}}, ["net_arch.qf:", "pi", "vf"]),
+        ({"env_kwargs": {"render_mode": "rgb_array"}}, ["env_kwargs.render_mode:", "set"]),
+        ({"env_kwargs": {"max_episode_steps": 5}}, ["env_kwargs.max_episode_steps:", "entry"]),
+        ({"env_kwargs": {"num_pegs": 99}}, ["env_kwargs:", "num_pegs", "99"]),
+        ({"env_kwargs": {"action_mode": "joystick"}}, ["env_kwargs:", "action_mode"]),
+        ({"env_kwargs": {"bogus": 1}}, ["env_kwargs:", "bogus"]),
+    ],
+)
+def test_what_would_fail_later_is_refused_at_parse_time(
+    keys: dict[str, Any], fragments: list[str]
+) -> None:
+    message = parse_error(entry(**keys))
+    for fragment in fragments:
+        assert fragment in message, (fragment, message)
+
+
+def test_the_batch_size_may_tile_the_rollout_exactly() -> None:
+    assert parse_config(entry(n_envs=4, n_steps=64, batch_size=256)).ppo.batch_size == 256
+    assert parse_config(entry(n_envs=3, n_steps=64, batch_size=96)).n_envs == 3
+
+
+def test_an_entry_for_another_env_is_refused() -> None:
+    message = parse_error({"CartPole-v1": {"n_steps": 64}})
+    assert message.startswith("CartPole-v1:")
+    assert ENV_ID in message
+
+
+@pytest.mark.parametrize("device", ["cpu", "cpu:0", "auto"])
+def test_available_devices_pass_the_pre_flight(device: str) -> None:
+    check_device(device)
+
+
+@pytest.mark.parametrize(
+    ("device", "fragment"),
+    [("bogus", "not a torch device"), ("meta", "must be 'auto' or of type"), ("cpu:x", "device")],
+)
+def test_devices_torch_cannot_train_on_are_refused(device: str, fragment: str) -> None:
+    with pytest.raises(ValueError, match="device") as caught:
+        check_device(device)
+    assert fragment in str(caught.value)
+    assert repr(device) in str(caught.value)
+
+
+def test_an_unavailable_cuda_device_is_refused() -> None:
+    torch = pytest.importorskip("torch")
+    if torch.cuda.is_available():
+        pytest.skip("this machine has CUDA")
+    with pytest.raises(ValueError, match=r"device: 'cuda:0' is not available here"):
+        check_device("cuda:0")
