@@ -5,8 +5,7 @@ python -m agents.video --policy heuristic|random|runs/NAME --episodes 3 --seed 0
 
 from __future__ import annotations
 
-import argparse
-import os
+import sys
 from collections.abc import Callable
 from pathlib import Path
 
@@ -14,6 +13,8 @@ import gymnasium as gym
 import numpy as np
 
 import squishy_env  # noqa: F401  (registers SquishyDrop-v0)
+from agents.cli import Parser, non_negative_int, positive_int, report_error
+from agents.files import write_file
 
 Policy = Callable[[np.ndarray], np.ndarray]
 """Maps one observation (obs_dim,) to one action (act_dim,)."""
@@ -53,35 +54,45 @@ def write_gif(frames: list[np.ndarray], path: str | Path, fps: float, scale: flo
             size = (round(image.width * scale), round(image.height * scale))
             image = image.resize(size, Image.Resampling.LANCZOS)
         images.append(image.quantize(colors=128, method=Image.Quantize.MEDIANCUT))
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial")
-    images[0].save(
-        partial,
-        format="GIF",
-        save_all=True,
-        append_images=images[1:],
-        duration=round(1000 / fps),
-        loop=0,
-        optimize=True,
+    write_file(
+        Path(path),
+        lambda partial: images[0].save(
+            partial,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=round(1000 / fps),
+            loop=0,
+            optimize=True,
+        ),
     )
-    os.replace(partial, path)
 
 
-def main(argv: list[str] | None = None) -> None:
-    from agents.policies import load_policy
+def main(argv: list[str] | None = None) -> int:
+    from agents.evaluate import check_writable
+    from agents.policies import default_env, load_policy, trained_env
 
-    parser = argparse.ArgumentParser(description="Record SquishyDrop episodes as a GIF.")
+    parser = Parser(description="Record SquishyDrop episodes as a GIF.")
     parser.add_argument("--policy", default="heuristic", help="runs/NAME, heuristic or random")
-    parser.add_argument("--episodes", type=int, default=3)
-    parser.add_argument("--seed", type=int, default=0)
+    parser.add_argument("--episodes", type=positive_int, default=3)
+    parser.add_argument("--seed", type=non_negative_int, default=0)
     parser.add_argument("--out", type=Path, default=Path("episodes.gif"))
     args = parser.parse_args(argv)
-    policy = load_policy(args.policy, seed=args.seed)
-    frames = record_episodes(lambda obs: policy(obs[None])[0], args.episodes, args.seed)
+    try:
+        check_writable(args.out, "--out")
+        # A run is recorded on the env it was trained on (its config.yaml).
+        env = default_env(trained_env(args.policy))
+        policy = load_policy(args.policy, env["env_kwargs"], seed=args.seed)
+        frames = record_episodes(
+            lambda obs: policy(obs[None])[0], args.episodes, args.seed,
+            max_episode_steps=env["max_episode_steps"], **env["env_kwargs"],
+        )  # fmt: skip
+    except ValueError as error:
+        return report_error(error)
     write_gif(frames, args.out, fps=30)
     print(f"wrote {len(frames)} frames to {args.out}")
+    return 0
 
 
 if __name__ == "__main__":
-    main()
+    sys.exit(main())

@@ -18,7 +18,7 @@ import yaml
 from PIL import Image
 
 import agents.evaluate as evaluate_module
-from agents.config import load_config, parse_config
+from agents.config import TrainConfig, load_config, parse_config
 from agents.evaluate import run_episodes, wilson_interval
 from agents.policies import load_policy
 
@@ -115,6 +115,10 @@ def test_smoke_run_metrics(smoke_run: Path) -> None:
     for key in ("mean_return", "std_return", "mean_landing_error_m", "mean_episode_length"):
         assert math.isfinite(final[key]), key
     assert 1 <= final["mean_episode_length"] <= TINY["max_episode_steps"]
+    # The final evaluation runs on the training env (its max_episode_steps, not 500).
+    assert final["max_episode_steps"] == TINY["max_episode_steps"]
+    assert final["env_kwargs"] == {}
+    assert final["observation_normalization"] == str(smoke_run / "vecnormalize.pkl")
     assert metrics["eval_timesteps"] == [1024, 2048]
     assert len(metrics["eval_success_rates"]) == 2
     assert all(0.0 <= rate <= 1.0 for rate in metrics["eval_success_rates"])
@@ -319,14 +323,24 @@ def points_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
     venv = SquishyDropSB3VecEnv(1, action_mode="points")
     PPO("MlpPolicy", venv, device="cpu").save(str(run_dir / "final_model.zip"))
     venv.close()
+    config = TrainConfig(normalize=False, max_episode_steps=5, env_kwargs={"action_mode": "points"})
+    (run_dir / "config.yaml").write_text(yaml.safe_dump(config.to_yaml_entry()))
     return run_dir
 
 
 def test_policy_trained_on_another_action_space_is_refused(points_run: Path) -> None:
     with pytest.raises(ValueError, match="action space") as caught:
-        evaluate_module.evaluate(str(points_run), 2, seed=0)
+        evaluate_module.evaluate(str(points_run), 2, seed=0, env_kwargs={})
     assert str(points_run) in str(caught.value)
     assert "env_kwargs" in str(caught.value)
+
+
+def test_a_run_is_evaluated_with_its_own_env_kwargs_by_default(points_run: Path) -> None:
+    report = evaluate_module.evaluate(str(points_run), 2, seed=0)
+    assert report["env_kwargs"] == {"action_mode": "points"}
+    assert report["max_episode_steps"] == 5
+    assert 1 <= report["mean_episode_length"] <= 5
+    assert report["observation_normalization"] is None
 
 
 def test_policy_is_accepted_with_its_own_env_kwargs(points_run: Path) -> None:
