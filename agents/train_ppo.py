@@ -2,14 +2,24 @@
 
     python -m agents.train_ppo --config configs/ppo_squishydrop.yaml [--seed S]
         [--total-timesteps N] [--n-envs N] [--vec-env native|dummy|subproc]
-        [--run-dir runs/NAME] [--resume runs/NAME]
+        [--run-dir runs/NAME]
+    python -m agents.train_ppo --resume runs/NAME [--total-timesteps N] [...]
 
 A run directory ends up holding: `final_model.zip`, `vecnormalize.pkl`, `config.yaml`
-(the resolved config), `metrics.json`, `checkpoints/` (model and VecNormalize stats),
+(the resolved config), `metrics.json`, `checkpoints/` (each checkpoint a directory
+holding the model, its VecNormalize statistics and a manifest: `agents.checkpoints`),
 `eval/` (EvalCallback's log and best model), `tb/` (TensorBoard) and `episodes.gif`
 (evaluation episodes rendered with rgb_array). Every file is written to a temporary
-name and renamed, so a killed run never leaves a half-written model. Ctrl-C saves a
-checkpoint first; `--resume` continues from the latest one.
+name, flushed and renamed, so a killed run never leaves a half-written file; the final
+model is written after its statistics, so a run holding `final_model.zip` has them.
+
+The whole config (and the command line's overrides) is checked before any work; a user
+error is one `error: ...` line and exit status 2. A new run refuses a run directory that
+already holds one. Ctrl-C saves a checkpoint first. `--resume RUN` continues from the
+latest checkpoint and says which ("resuming from ... at N steps"); what killed writes
+left behind is ignored and removed. A latest checkpoint damaged after it was written
+(its files do not match its manifest, or it fails to load) is refused with an error
+naming it and the previous complete one: delete the damaged one to resume from that.
 """
 
 from __future__ import annotations
@@ -18,7 +28,6 @@ import argparse
 import dataclasses
 import json
 import os
-import re
 import sys
 import time
 from pathlib import Path
@@ -28,34 +37,21 @@ import numpy as np
 import yaml
 
 import squishy_env  # noqa: F401  (registers SquishyDrop-v0)
-from agents.config import TrainConfig, load_config, parse_config
+from agents.checkpoints import (
+    Checkpoint,
+    damaged_checkpoint,
+    find_checkpoints,
+    remove_leftovers,
+    resumable_checkpoint,
+    save_checkpoint,
+)
+from agents.cli import Parser, non_negative_int, positive_int, report_error
+from agents.config import TrainConfig, check_device, load_config, parse_config
+from agents.files import remove_file, write_file, write_text
 
-CHECKPOINT_PATTERN = re.compile(r"model_(\d+)_steps\.zip$")
-
-
-# --- atomic files ------------------------------------------------------------------
-
-
-def replace_atomically(write, path: Path) -> None:
-    """Call write(temporary_path), then rename it to `path`."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    partial = path.with_name(f".{path.name}.partial")
-    write(partial)
-    # SB3 appends .zip to a model path that lacks it.
-    written = partial if partial.exists() else partial.with_name(partial.name + ".zip")
-    os.replace(written, path)
-
-
-def save_model(model, path: Path) -> None:
-    replace_atomically(lambda p: model.save(str(p)), path)
-
-
-def save_vecnormalize(venv, path: Path) -> None:
-    replace_atomically(lambda p: venv.save(str(p)), path)
-
-
-def write_text(path: Path, text: str) -> None:
-    replace_atomically(lambda p: p.write_text(text), path)
+DEFAULT_CONFIG = Path("configs/ppo_squishydrop.yaml")
+FINAL_MODEL = "final_model.zip"
+FINAL_STATS = "vecnormalize.pkl"
 
 
 # --- environments --------------------------------------------------------------------
@@ -119,7 +115,7 @@ def make_callbacks(config: TrainConfig, run_dir: Path, eval_env):
 
         def _on_step(self) -> bool:
             if self.num_timesteps >= self.next_save:
-                save_checkpoint(self.model, run_dir)
+                save_run_checkpoint(self.model, run_dir)
                 self.next_save += self.save_freq
             return True
 
@@ -135,24 +131,57 @@ def make_callbacks(config: TrainConfig, run_dir: Path, eval_env):
     return CallbackList([AtomicCheckpoint(config.checkpoint_freq), evaluate]), evaluate
 
 
-def save_checkpoint(model, run_dir: Path) -> Path:
-    path = run_dir / "checkpoints" / f"model_{model.num_timesteps}_steps.zip"
-    save_model(model, path)
-    if model.get_vec_normalize_env() is not None:
-        save_vecnormalize(
-            model.get_vec_normalize_env(),
-            run_dir / "checkpoints" / f"vecnormalize_{model.num_timesteps}_steps.pkl",
+def save_run_checkpoint(model, run_dir: Path) -> Path:
+    """Checkpoint `model` and its VecNormalize statistics as one unit in the run."""
+    stats = model.get_vec_normalize_env()
+    return save_checkpoint(
+        run_dir / "checkpoints",
+        model.num_timesteps,
+        model.save,
+        None if stats is None else stats.save,
+    )
+
+
+def save_final(model, stats, run_dir: Path) -> None:
+    """The final model and statistics (`stats` None without normalisation): the model
+    goes first and comes back last, so whenever final_model.zip is there, the
+    statistics beside it are its own."""
+    remove_file(run_dir / FINAL_MODEL)
+    if stats is not None:
+        write_file(run_dir / FINAL_STATS, stats.save)
+    write_file(run_dir / FINAL_MODEL, model.save)
+
+
+def refuse_existing_run(run_dir: Path) -> None:
+    """ValueError if `run_dir` already holds a run: a new one would overwrite it piece
+    by piece, and a --resume of the mixture could pick the old run's checkpoints."""
+    if (run_dir / FINAL_MODEL).exists() or find_checkpoints(run_dir / "checkpoints", False):
+        raise ValueError(
+            f"{run_dir} already holds a run: continue it with --resume {run_dir}, or give "
+            f"another --run-dir (or delete it)"
         )
-    return path
 
 
-def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
-    found = [
-        (path, int(match.group(1)))
-        for path in (run_dir / "checkpoints").glob("model_*_steps.zip")
-        if (match := CHECKPOINT_PATTERN.search(path.name))
-    ]
-    return max(found, key=lambda item: item[1]) if found else None
+def load_checkpoint(checkpoint: Checkpoint, config: TrainConfig, run_dir: Path, env):
+    """The PPO model of `checkpoint` on `env` (wrapped in its VecNormalize statistics
+    when the run normalises); a checkpoint that fails to load is refused as damaged."""
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    try:
+        if checkpoint.stats is not None:
+            env = VecNormalize.load(str(checkpoint.stats), env)
+        return PPO.load(
+            str(checkpoint.model),
+            env=env,
+            device=config.device,
+            tensorboard_log=str(run_dir / "tb"),
+        )
+    except Exception as error:  # a damaged zip or pickle can fail in almost any way
+        found = find_checkpoints(checkpoint.path.parent, config.normalize)
+        earlier = [c for c in found if c.steps < checkpoint.steps]
+        problem = f"it fails to load ({type(error).__name__}: {error})"
+        raise damaged_checkpoint(checkpoint, problem, earlier) from None
 
 
 # --- the run -----------------------------------------------------------------------------
@@ -160,28 +189,35 @@ def latest_checkpoint(run_dir: Path) -> tuple[Path, int] | None:
 
 def train(config: TrainConfig, run_dir: Path, resume: bool = False) -> dict[str, Any]:
     """Train, save everything into `run_dir`, and return the metrics."""
+    checkpoint = None
+    if resume:
+        remove_leftovers(run_dir)
+        checkpoint = resumable_checkpoint(run_dir / "checkpoints", config.normalize)
+        if checkpoint is None:
+            raise ValueError(
+                f"--resume: no complete checkpoint in {run_dir / 'checkpoints'} (the first "
+                f"comes after {config.checkpoint_freq} steps): train the run anew with "
+                f"--config {run_dir / 'config.yaml'} --run-dir {run_dir}"
+            )
+    else:
+        refuse_existing_run(run_dir)
+    check_device(config.device)
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
-    run_dir.mkdir(parents=True, exist_ok=True)
-    write_text(run_dir / "config.yaml", yaml.safe_dump(config.to_yaml_entry(), sort_keys=False))
-    env = make_vec_env(config, config.n_envs, config.seed)
+    try:
+        env = make_vec_env(config, config.n_envs, config.seed)
+    except ValueError as error:  # the rest of the config is checked: the scene it names
+        raise ValueError(f"env_kwargs: {error}") from None
     eval_env = make_vec_env(config, min(config.eval_episodes, 64), config.eval_seed)
-    checkpoint = latest_checkpoint(run_dir) if resume else None
-    if resume and checkpoint is None:
-        raise ValueError(f"--resume: no checkpoint in {run_dir / 'checkpoints'}")
     if config.normalize:
-        if checkpoint is not None:
-            stats = run_dir / "checkpoints" / f"vecnormalize_{checkpoint[1]}_steps.pkl"
-            env = VecNormalize.load(str(stats), env)
-        else:
-            env = VecNormalize(env, gamma=config.ppo.gamma)
         eval_env = VecNormalize(eval_env, training=False, norm_reward=False, gamma=config.ppo.gamma)
     if checkpoint is not None:
-        model = PPO.load(
-            str(checkpoint[0]), env=env, device=config.device, tensorboard_log=str(run_dir / "tb")
-        )
+        model = load_checkpoint(checkpoint, config, run_dir, env)
+        print(f"resuming from {checkpoint.path} at {checkpoint.steps} steps", flush=True)
     else:
+        if config.normalize:
+            env = VecNormalize(env, gamma=config.ppo.gamma)
         model = PPO(
             config.policy,
             env,
@@ -192,6 +228,9 @@ def train(config: TrainConfig, run_dir: Path, resume: bool = False) -> dict[str,
             verbose=0,
             **dataclasses.asdict(config.ppo),
         )
+    env = model.get_env()
+    run_dir.mkdir(parents=True, exist_ok=True)
+    write_text(run_dir / "config.yaml", yaml.safe_dump(config.to_yaml_entry(), sort_keys=False))
     callbacks, evaluation = make_callbacks(config, run_dir, eval_env)
     remaining = config.n_timesteps - model.num_timesteps
     start = time.perf_counter()
@@ -205,13 +244,11 @@ def train(config: TrainConfig, run_dir: Path, resume: bool = False) -> dict[str,
                 tb_log_name="ppo",
             )
     except KeyboardInterrupt:
-        path = save_checkpoint(model, run_dir)
+        path = save_run_checkpoint(model, run_dir)
         print(f"\ninterrupted: checkpoint saved to {path}; continue with --resume {run_dir}")
         raise
     wall = time.perf_counter() - start
-    save_model(model, run_dir / "final_model.zip")
-    if config.normalize:
-        save_vecnormalize(env, run_dir / "vecnormalize.pkl")
+    save_final(model, model.get_vec_normalize_env(), run_dir)
     from agents.evaluate import evaluate
 
     final = evaluate(
@@ -245,13 +282,16 @@ def train(config: TrainConfig, run_dir: Path, resume: bool = False) -> dict[str,
 def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
     """The config and run directory from the command line (overrides applied)."""
     if args.resume is not None:
+        for flag, value in (("--config", args.config), ("--run-dir", args.run_dir)):
+            if value is not None:
+                raise ValueError(f"{flag}: a resumed run keeps its own; give --resume alone")
         run_dir = Path(args.resume)
         config_path = run_dir / "config.yaml"
         if not config_path.is_file():
             raise ValueError(f"--resume: {config_path} does not exist")
         config = load_config(config_path)
     else:
-        config = load_config(args.config)
+        config = load_config(args.config or DEFAULT_CONFIG)
     overrides = {
         "seed": args.seed,
         "n_timesteps": args.total_timesteps,
@@ -267,24 +307,31 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="train_ppo", description=__doc__.split("\n")[0])
-    parser.add_argument("--config", default="configs/ppo_squishydrop.yaml", help="YAML config")
-    parser.add_argument("--seed", type=int, help="override the config's seed")
-    parser.add_argument("--total-timesteps", type=int, help="override n_timesteps")
-    parser.add_argument("--n-envs", type=int, help="override n_envs")
+    summary, _, details = __doc__.partition("\n\n")
+    parser = Parser(
+        prog="train_ppo",
+        description=summary,
+        epilog=details.split("\n\n", 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    parser.add_argument("--config", help=f"YAML config (default {DEFAULT_CONFIG})")
+    parser.add_argument("--seed", type=non_negative_int, help="override the config's seed")
+    parser.add_argument("--total-timesteps", type=positive_int, help="override n_timesteps")
+    parser.add_argument("--n-envs", type=positive_int, help="override n_envs")
     parser.add_argument(
         "--vec-env", choices=["native", "dummy", "subproc"], help="override vec_env"
     )
     parser.add_argument("--run-dir", help="where to write the run (default runs/ppo_seed{S})")
-    parser.add_argument("--resume", metavar="RUN_DIR", help="continue a run from its checkpoint")
+    parser.add_argument(
+        "--resume", metavar="RUN_DIR", help="continue a run from its latest checkpoint"
+    )
     args = parser.parse_args(argv)
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
     try:
         config, run_dir, resume = resolve(args)
         metrics = train(config, run_dir, resume)
     except ValueError as error:
-        print(f"error: {error}", file=sys.stderr)
-        return 2
+        return report_error(error)
     except KeyboardInterrupt:
         return 130
     print(json.dumps(metrics, indent=2))

@@ -11,6 +11,7 @@ from typing import Any
 import pytest
 import yaml
 
+from agents import train_ppo
 from agents.config import (
     PolicyKwargs,
     PPOArgs,
@@ -19,6 +20,7 @@ from agents.config import (
     load_config,
     parse_config,
 )
+from tests.agents.conftest import assert_one_error_line, run_main
 
 ROOT = Path(__file__).resolve().parents[2]
 SHIPPED = ROOT / "configs" / "ppo_squishydrop.yaml"
@@ -359,3 +361,64 @@ def test_an_unavailable_cuda_device_is_refused() -> None:
         pytest.skip("this machine has CUDA")
     with pytest.raises(ValueError, match=r"device: 'cuda:0' is not available here"):
         check_device("cuda:0")
+
+
+def train_cli(capsys: pytest.CaptureFixture[str], *args: str | Path) -> tuple[int, str]:
+    """train_ppo's main in this process: its exit status and stderr."""
+    status, _, err = run_main(capsys, train_ppo.main, *args)
+    return status, err
+
+
+@pytest.mark.parametrize(
+    ("text", "fragment"),
+    [
+        (f"{ENV_ID}:\n  device: bogus\n", "device: 'bogus'"),
+        (f"{ENV_ID}:\n  batch_size: 1\n", "batch_size"),
+        (f"{ENV_ID}:\n  policy_kwargs: {{net_arch: [-1]}}\n", "net_arch"),
+        (f"{ENV_ID}:\n  env_kwargs: {{render_mode: rgb_array}}\n", "env_kwargs.render_mode"),
+        (f"{ENV_ID}:\n  env_kwargs: {{max_episode_steps: 5}}\n", "env_kwargs.max_episode_steps"),
+        (f"{ENV_ID}:\n  env_kwargs: {{scene: no_such_scene}}\n", "env_kwargs: no bundled scene"),
+        (f"{ENV_ID}:\n  n_envs: 1000000000\n", "n_envs"),
+        ("CartPole-v1:\n  n_steps: 64\n", "CartPole-v1"),
+    ],
+)
+def test_train_refuses_a_bad_config_with_one_line_before_any_work(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, fragment: str
+) -> None:
+    path = tmp_path / "bad.yaml"
+    path.write_text(text)
+    status, stderr = train_cli(capsys, "--config", path, "--run-dir", tmp_path / "run")
+    assert status == 2
+    assert_one_error_line(stderr, fragment)
+    assert not (tmp_path / "run").exists()
+
+
+@pytest.mark.parametrize(
+    ("flags", "fragment"),
+    [
+        (["--seed", "-1"], "--seed"),
+        (["--seed", "4294967296"], "seed"),
+        (["--total-timesteps", "0"], "--total-timesteps"),
+        (["--n-envs", "0"], "--n-envs"),
+        (["--n-envs", "ten"], "--n-envs"),
+        (["--n-envs", "5000"], "n_envs"),
+        (["--n-envs", "3"], "batch_size"),  # the shipped batch of 512 does not tile 3 x 256
+        (["--vec-env", "threads"], "--vec-env"),
+        (["--bogus-flag"], "--bogus-flag"),
+    ],
+)
+def test_train_refuses_bad_overrides_with_one_line(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], fragment: str
+) -> None:
+    status, stderr = train_cli(capsys, "--config", SHIPPED, "--run-dir", tmp_path / "run", *flags)
+    assert status == 2
+    assert_one_error_line(stderr, fragment)
+    assert not (tmp_path / "run").exists()
+
+
+def test_resume_takes_no_config_or_run_dir(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    status, stderr = train_cli(capsys, "--resume", tmp_path, "--config", SHIPPED)
+    assert status == 2
+    assert_one_error_line(stderr, "--config", "--resume")

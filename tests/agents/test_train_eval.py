@@ -5,11 +5,8 @@ from __future__ import annotations
 
 import json
 import math
-import os
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -21,33 +18,17 @@ import agents.evaluate as evaluate_module
 from agents.config import TrainConfig, load_config, parse_config
 from agents.evaluate import run_episodes, wilson_interval
 from agents.policies import load_policy
+from tests.agents.conftest import (
+    ENV_ID,
+    N_ENVS,
+    TINY,
+    TOTAL,
+    assert_exit_2_with_one_line,
+    run_module,
+)
 
-ROOT = Path(__file__).resolve().parents[2]
-ENV_ID = "SquishyDrop-v0"
-TINY = {
-    "n_steps": 256,
-    "batch_size": 256,
-    "n_epochs": 2,
-    "eval_freq": 1024,
-    "eval_episodes": 4,
-    "checkpoint_freq": 1024,
-    "video_episodes": 1,
-    "max_episode_steps": 100,
-}
-TOTAL, N_ENVS, RESUMED_TOTAL = 2048, 4, 4096
-STEPS = re.compile(r"model_(\d+)_steps\.zip$")
-
-
-def run_module(module: str, *args: str | Path) -> subprocess.CompletedProcess[str]:
-    """`python -m module args...` from the repository root, headless."""
-    return subprocess.run(
-        [sys.executable, "-m", module, *map(str, args)],
-        cwd=ROOT,
-        env={**os.environ, "SDL_VIDEODRIVER": "dummy"},
-        capture_output=True,
-        text=True,
-        timeout=600,
-    )
+RESUMED_TOTAL = 4096
+STEPS = re.compile(r"checkpoint_(\d+)_steps$")
 
 
 def checkpoint_steps(run_dir: Path) -> set[int]:
@@ -59,35 +40,7 @@ def events_files(run_dir: Path) -> set[Path]:
     return set((run_dir / "tb").rglob("events.out.tfevents.*"))
 
 
-def assert_one_error_line(result: subprocess.CompletedProcess[str], *fragments: str) -> None:
-    assert result.returncode == 2, result.stderr
-    assert "Traceback" not in result.stderr
-    last = result.stderr.strip().splitlines()[-1]
-    assert last.startswith("error: "), result.stderr
-    for fragment in fragments:
-        assert fragment in last
-
-
 # --- the smoke run ------------------------------------------------------------------
-
-
-@pytest.fixture(scope="module")
-def smoke_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A 2048-step run of 4 worlds with a tiny config (a few seconds)."""
-    base = tmp_path_factory.mktemp("smoke")
-    config = base / "tiny.yaml"
-    config.write_text(yaml.safe_dump({ENV_ID: TINY}))
-    run_dir = base / "run"
-    result = run_module(
-        "agents.train_ppo",
-        "--config", config,
-        "--total-timesteps", TOTAL,
-        "--n-envs", N_ENVS,
-        "--run-dir", run_dir,
-    )  # fmt: skip
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert f"run saved in {run_dir}" in result.stdout
-    return run_dir
 
 
 def test_smoke_run_writes_every_artifact(smoke_run: Path) -> None:
@@ -126,12 +79,10 @@ def test_smoke_run_metrics(smoke_run: Path) -> None:
 
 def test_smoke_run_checkpoints(smoke_run: Path) -> None:
     names = {p.name for p in (smoke_run / "checkpoints").iterdir()}
-    assert names == {
-        "model_1024_steps.zip",
-        "model_2048_steps.zip",
-        "vecnormalize_1024_steps.pkl",
-        "vecnormalize_2048_steps.pkl",
-    }
+    assert names == {"checkpoint_1024_steps", "checkpoint_2048_steps"}
+    for name in names:
+        contents = {p.name for p in (smoke_run / "checkpoints" / name).iterdir()}
+        assert contents == {"model.zip", "vecnormalize.pkl", "manifest.json"}
 
 
 def test_smoke_run_eval_log(smoke_run: Path) -> None:
@@ -188,6 +139,8 @@ def resumed_run(smoke_run: Path, tmp_path_factory: pytest.TempPathFactory) -> Pa
     shutil.copytree(smoke_run, run_dir)
     result = run_module("agents.train_ppo", "--resume", run_dir, "--total-timesteps", RESUMED_TOTAL)
     assert result.returncode == 0, result.stderr[-3000:]
+    latest = run_dir / "checkpoints" / "checkpoint_2048_steps"
+    assert f"resuming from {latest} at 2048 steps" in result.stdout
     return run_dir
 
 
@@ -201,7 +154,8 @@ def test_resume_continues_the_step_count(resumed_run: Path) -> None:
     assert min(metrics["eval_timesteps"]) > TOTAL  # a new session evaluates anew
     assert load_config(resumed_run / "config.yaml").n_timesteps == RESUMED_TOTAL
     for step in steps:
-        assert (resumed_run / "checkpoints" / f"vecnormalize_{step}_steps.pkl").is_file()
+        checkpoint = resumed_run / "checkpoints" / f"checkpoint_{step}_steps"
+        assert (checkpoint / "vecnormalize.pkl").is_file()
     assert [p for p in resumed_run.rglob("*") if ".partial" in p.name] == []
 
 
@@ -220,13 +174,24 @@ def test_resume_without_checkpoints_exits_2(smoke_run: Path, tmp_path: Path) -> 
     run_dir.mkdir()
     shutil.copy(smoke_run / "config.yaml", run_dir / "config.yaml")
     result = run_module("agents.train_ppo", "--resume", run_dir)
-    assert_one_error_line(result, "--resume", "no checkpoint")
+    assert_exit_2_with_one_line(result, "--resume", "no complete checkpoint")
     assert not (run_dir / "final_model.zip").exists()
+
+
+def test_a_new_run_refuses_a_run_directory_holding_one(smoke_run: Path, tmp_path: Path) -> None:
+    run_dir = tmp_path / "run"
+    shutil.copytree(smoke_run, run_dir)
+    before = {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")}
+    config = tmp_path / "tiny.yaml"
+    config.write_text(yaml.safe_dump({ENV_ID: TINY}))
+    result = run_module("agents.train_ppo", "--config", config, "--run-dir", run_dir)
+    assert_exit_2_with_one_line(result, f"{run_dir} already holds a run", f"--resume {run_dir}")
+    assert {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")} == before
 
 
 def test_resume_without_a_run_exits_2(tmp_path: Path) -> None:
     result = run_module("agents.train_ppo", "--resume", tmp_path / "empty")
-    assert_one_error_line(result, "--resume", "config.yaml")
+    assert_exit_2_with_one_line(result, "--resume", "config.yaml")
 
 
 # --- evaluate ------------------------------------------------------------------------
@@ -357,5 +322,5 @@ def test_evaluate_cli_refuses_a_missing_run(tmp_path: Path) -> None:
         "agents.evaluate", "--policy", tmp_path / "nonexistent_dir", "--episodes", 2,
         "--json", out,
     )  # fmt: skip
-    assert_one_error_line(result, "nonexistent_dir", "final_model.zip")
+    assert_exit_2_with_one_line(result, "nonexistent_dir", "final_model.zip")
     assert not out.exists()
