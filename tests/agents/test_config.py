@@ -369,24 +369,36 @@ def train_cli(capsys: pytest.CaptureFixture[str], *args: str | Path) -> tuple[in
     return status, err
 
 
+BUDGET = {
+    "n_timesteps": 64, "n_envs": 2, "n_steps": 32, "batch_size": 64, "n_epochs": 1,
+    "eval_freq": 10**6, "eval_episodes": 1, "checkpoint_freq": 10**6, "video_episodes": 0,
+}  # fmt: skip
+"""A tiny budget under each probe below: should a check regress, the probe trains for
+a moment instead of for the shipped 500k steps."""
+
+
 @pytest.mark.parametrize(
-    ("text", "fragment"),
+    ("env_id", "keys", "fragment"),
     [
-        (f"{ENV_ID}:\n  device: bogus\n", "device: 'bogus'"),
-        (f"{ENV_ID}:\n  batch_size: 1\n", "batch_size"),
-        (f"{ENV_ID}:\n  policy_kwargs: {{net_arch: [-1]}}\n", "net_arch"),
-        (f"{ENV_ID}:\n  env_kwargs: {{render_mode: rgb_array}}\n", "env_kwargs.render_mode"),
-        (f"{ENV_ID}:\n  env_kwargs: {{max_episode_steps: 5}}\n", "env_kwargs.max_episode_steps"),
-        (f"{ENV_ID}:\n  env_kwargs: {{scene: no_such_scene}}\n", "env_kwargs: no bundled scene"),
-        (f"{ENV_ID}:\n  n_envs: 1000000000\n", "n_envs"),
-        ("CartPole-v1:\n  n_steps: 64\n", "CartPole-v1"),
+        (ENV_ID, {"device": "bogus"}, "device: 'bogus'"),
+        (ENV_ID, {"batch_size": 1}, "batch_size"),
+        (ENV_ID, {"policy_kwargs": {"net_arch": [-1]}}, "net_arch"),
+        (ENV_ID, {"env_kwargs": {"render_mode": "rgb_array"}}, "env_kwargs.render_mode"),
+        (ENV_ID, {"env_kwargs": {"max_episode_steps": 5}}, "env_kwargs.max_episode_steps"),
+        (ENV_ID, {"env_kwargs": {"scene": "no_such_scene"}}, "env_kwargs: no bundled scene"),
+        (ENV_ID, {"n_envs": 1025}, "n_envs"),
+        ("CartPole-v1", {}, "CartPole-v1"),
     ],
 )
 def test_train_refuses_a_bad_config_with_one_line_before_any_work(
-    tmp_path: Path, capsys: pytest.CaptureFixture[str], text: str, fragment: str
+    tmp_path: Path,
+    capsys: pytest.CaptureFixture[str],
+    env_id: str,
+    keys: dict[str, Any],
+    fragment: str,
 ) -> None:
     path = tmp_path / "bad.yaml"
-    path.write_text(text)
+    path.write_text(yaml.safe_dump({env_id: {**BUDGET, **keys}}))
     status, stderr = train_cli(capsys, "--config", path, "--run-dir", tmp_path / "run")
     assert status == 2
     assert_one_error_line(stderr, fragment)
@@ -402,7 +414,7 @@ def test_train_refuses_a_bad_config_with_one_line_before_any_work(
         (["--n-envs", "0"], "--n-envs"),
         (["--n-envs", "ten"], "--n-envs"),
         (["--n-envs", "5000"], "n_envs"),
-        (["--n-envs", "3"], "batch_size"),  # the shipped batch of 512 does not tile 3 x 256
+        (["--n-envs", "3"], "batch_size"),  # a batch of 64 does not tile 3 x 32 transitions
         (["--vec-env", "threads"], "--vec-env"),
         (["--bogus-flag"], "--bogus-flag"),
     ],
@@ -410,7 +422,9 @@ def test_train_refuses_a_bad_config_with_one_line_before_any_work(
 def test_train_refuses_bad_overrides_with_one_line(
     tmp_path: Path, capsys: pytest.CaptureFixture[str], flags: list[str], fragment: str
 ) -> None:
-    status, stderr = train_cli(capsys, "--config", SHIPPED, "--run-dir", tmp_path / "run", *flags)
+    path = tmp_path / "tiny.yaml"
+    path.write_text(yaml.safe_dump({ENV_ID: BUDGET}))
+    status, stderr = train_cli(capsys, "--config", path, "--run-dir", tmp_path / "run", *flags)
     assert status == 2
     assert_one_error_line(stderr, fragment)
     assert not (tmp_path / "run").exists()

@@ -184,7 +184,9 @@ def test_a_new_run_refuses_a_run_directory_holding_one(smoke_run: Path, tmp_path
     before = {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")}
     config = tmp_path / "tiny.yaml"
     config.write_text(yaml.safe_dump({ENV_ID: TINY}))
-    result = run_module("agents.train_ppo", "--config", config, "--run-dir", run_dir)
+    result = run_module(
+        "agents.train_ppo", "--config", config, "--run-dir", run_dir, "--total-timesteps", TOTAL
+    )
     assert_exit_2_with_one_line(result, f"{run_dir} already holds a run", f"--resume {run_dir}")
     assert {p: p.stat().st_mtime_ns for p in run_dir.rglob("*")} == before
 
