@@ -452,7 +452,7 @@ def assert_finished_cleanly(run_dir: Path, total: int) -> None:
     ("kills", "seed", "total", "longest_delay"),
     [
         (3, 0, 16 * ROLLOUT, 1.0),
-        pytest.param(12, 1, 64 * ROLLOUT, 3.0, marks=pytest.mark.slow),
+        pytest.param(12, 1, 256 * ROLLOUT, 1.0, marks=pytest.mark.slow),
     ],
 )
 def test_random_kills_always_leave_a_resumable_run(
