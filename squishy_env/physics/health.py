@@ -75,26 +75,13 @@ def body_modes(
     modes = []
     for body in range(model.num_bodies):
         start, stop = (int(v) for v in model.body_point_ranges[body])
-        free = [p for p in range(start, stop) if model.point_inverse_masses[p] > 0.0]
-        if not free:
+        free = np.flatnonzero(model.point_inverse_masses[start:stop] > 0.0) + start
+        if not len(free):
             modes.append((0.0, 0.0, 0.0, body))
             continue
-        index = {p: 2 * k for k, p in enumerate(free)}
-        size = 2 * len(free)
-        stiffness = np.zeros((size, size))
-        damping = np.zeros((size, size))
-        if "springs" in effects:
-            for s, (a, b) in enumerate(model.spring_points):
-                if not (start <= a < stop):
-                    continue
-                d = x[b] - x[a]
-                length = np.linalg.norm(d)
-                block = np.outer(d, d) / (length * length)
-                for p, q, sign in ((a, a, 1.0), (b, b, 1.0), (a, b, -1.0), (b, a, -1.0)):
-                    if p in index and q in index:
-                        i, j = index[p], index[q]
-                        stiffness[i : i + 2, j : j + 2] += sign * model.spring_stiffness[s] * block
-                        damping[i : i + 2, j : j + 2] += sign * model.spring_damping[s] * block
+        first = model.spring_points[:, 0]
+        springs = np.flatnonzero((first >= start) & (first < stop) & ("springs" in effects))
+        stiffness, damping = _spring_matrices(model, x, free, springs)
         scale = np.repeat(np.sqrt(model.point_inverse_masses[free]), 2)
         stiffness = scale[:, None] * stiffness * scale[None, :]
         damping = scale[:, None] * damping * scale[None, :]
@@ -107,14 +94,13 @@ def body_modes(
             # (springs turned parallel, stretched) would grow without bound. Take the
             # bound that holds in every configuration: Gershgorin on the rows of
             # M^-1/2 K M^-1/2 with |n n^T| <= 1, sum_s k_s (w_i + sqrt(w_i w_j)).
-            bound = np.zeros(model.num_points)
+            a, b = model.spring_points[springs, 0], model.spring_points[springs, 1]
             w = model.point_inverse_masses
-            if "springs" in effects:
-                for s, (a, b) in enumerate(model.spring_points):
-                    if start <= a < stop:
-                        cross_term = np.sqrt(w[a] * w[b])
-                        bound[a] += model.spring_stiffness[s] * (w[a] + cross_term)
-                        bound[b] += model.spring_stiffness[s] * (w[b] + cross_term)
+            cross_term = np.sqrt(w[a] * w[b])
+            k = model.spring_stiffness[springs]
+            rows = np.stack([k * (w[a] + cross_term), k * (w[b] + cross_term)], axis=1)
+            bound = np.zeros(model.num_points)
+            np.add.at(bound, np.stack([a, b], axis=1).ravel(), rows.ravel())
             omega2 = max(omega2, float(bound.max()))
         top = vectors[:, -1]
         gamma_top = float(top @ damping @ top)
@@ -147,6 +133,42 @@ def body_modes(
             # for any undamped mode, cannot take at any step).
             modes.append((float(np.sqrt(extra)), 0.0, 0.0, body, EXPLICIT_ONLY))
     return modes
+
+
+def _spring_matrices(
+    model: Model, x: np.ndarray, free: np.ndarray, springs: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The stiffness and damping matrices (2f, 2f), N/m and N s/m, of the `springs`
+    (indices into model.spring_points) at the rest positions `x` (P, 2), over the free
+    points `free` (f,): each spring adds k n n^T (c n n^T) to its two points' diagonal
+    blocks and subtracts it from their cross blocks, n its unit direction."""
+    size = 2 * len(free)
+    stiffness, damping = np.zeros((size, size)), np.zeros((size, size))
+    if not len(springs):
+        return stiffness, damping
+    row_of = np.full(model.num_points, -1)
+    row_of[free] = 2 * np.arange(len(free))
+    a, b = model.spring_points[springs, 0], model.spring_points[springs, 1]
+    d = x[b] - x[a]
+    length = np.linalg.norm(d, axis=1)
+    blocks = d[:, :, None] * d[:, None, :] / (length * length)[:, None, None]  # (s, 2, 2)
+    # Per spring the blocks (a, a), (b, b), (a, b), (b, a), in the order the sums take.
+    p, q = np.stack([a, b, a, b], axis=1), np.stack([a, b, b, a], axis=1)  # (s, 4)
+    sign = np.array([1.0, 1.0, -1.0, -1.0])
+    kept = (row_of[p] >= 0) & (row_of[q] >= 0)  # a pinned point has no rows
+    rows, cols = np.broadcast_arrays(
+        row_of[p][..., None, None] + np.arange(2)[:, None],
+        row_of[q][..., None, None] + np.arange(2)[None, :],
+    )  # (s, 4, 2, 2)
+    for coefficients, matrix in (
+        (model.spring_stiffness, stiffness),
+        (model.spring_damping, damping),
+    ):
+        values = (
+            sign[None, :, None, None] * coefficients[springs, None, None, None] * blocks[:, None]
+        )
+        np.add.at(matrix, (rows[kept], cols[kept]), values[kept])
+    return stiffness, damping
 
 
 def _oscillator_model(omega: float, gamma: float) -> Model:
