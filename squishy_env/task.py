@@ -119,9 +119,12 @@ def task_scene(config: TaskConfig) -> Scene:
             "friction": 1.0,
         }
     )
+    # Reference placement in a row right of every static collider, where no body starts
+    # (a scene may not start a body inside a collider); reset moves each world's pegs to
+    # random spots.
+    right = max(float(s["loop"][:, 0].max()) for s in base.statics)
     for k in range(config.num_pegs):
-        # Reference placement in a row; reset moves each world's pegs to random spots.
-        x = width * (k + 1) / (config.num_pegs + 1)
+        x = right + PEG_SIZE * (2 * k + 1)
         box = {"center": [x, 3.0], "size": [PEG_SIZE, PEG_SIZE], "angle": np.pi / 4}
         statics.append({"name": f"peg{k}", "box": box})
     spec["statics"] = statics

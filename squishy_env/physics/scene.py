@@ -2,13 +2,18 @@
 
 A scene names its bodies, static colliders, timestep, integrator and the effects it
 calls for; every key is checked, and a bad one raises a `ValueError` whose message
-starts with the key's path (``bodies[0].mass: must be > 0, got -1.0``).
+starts with the key's path (``bodies[0].mass: must be >= 1e-09, got -1``). Every
+quantity has a range the simulator can represent and step (the limits below, and
+docs/reliability.md), and bodies may touch each other and the static colliders but
+not start inside them.
 """
 
 from __future__ import annotations
 
 import math
+import reprlib
 from collections.abc import Mapping
+from decimal import Decimal
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -18,7 +23,7 @@ import yaml
 
 from squishy_env.physics import builders
 from squishy_env.physics.builders import BodyShape, signed_area
-from squishy_env.physics.contacts import CONTACT_STAGES, point_in_polygon
+from squishy_env.physics.contacts import CONTACT_STAGES
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.health import MAX_AUTO_SUBSTEPS, stable_substeps
 from squishy_env.physics.integrators import INTEGRATORS
@@ -30,6 +35,44 @@ DEFAULT_FRICTION = 0.5
 MIN_POINT_SEPARATION = 1e-6
 """m: two points of one body closer than this are coincident, a config error."""
 
+# --- limits: what the simulator can represent and step -----------------------------
+
+MAX_LENGTH = 1e6
+"""m: the largest |coordinate| (of a centre or vertex) and size (a side, a radius, the
+arena): float64 positions there still resolve 1e-10 m, 10^4 times finer than
+MIN_POINT_SEPARATION."""
+MAX_MAGNITUDE = 1e9
+"""The largest |value| of every other quantity: mass (kg), stiffness and shape
+stiffness (N/m), damping (N s/m), pressure, drag, friction, speed (m/s), gravity
+(m/s^2), angle (rad); mass, pressure and min_area_fraction are at least MIN_MAGNITUDE.
+Then what the step and the stable-substep check compute from them (k / m per point
+under 1e23 s^-2, forces k L, energies m v^2) stays far inside float64's range (1e308):
+nothing overflows to inf, and the eigensolver converges."""
+MIN_MAGNITUDE = 1.0 / MAX_MAGNITUDE
+MAX_SUBSTEPS = MAX_AUTO_SUBSTEPS
+"""Substeps per step, asked for or raised to by `auto_substeps`."""
+MIN_SUBSTEP = 1e-6
+"""s: the shortest substep (dt / substeps): at MAX_LENGTH from the origin a point at
+1 mm/s still moves 1e-9 m (8 float64 steps) in one; shorter substeps freeze slow motion,
+and a run of a few seconds would take millions of steps."""
+MAX_DT = 1.0
+"""s: the longest step: 60 of the bundled scenes' frames, at which their softest body
+already needs over 400 substeps to be stable."""
+MAX_BODY_POINTS = 128
+"""Points of one body (a ring blob's hub included), and vertices of a static polygon:
+the stable-substep check finds each body's stiffest mode with a dense eigensolver,
+O(n^3): on one core 0.03 s at 128 points, 0.1 s at 256, 5 s at 1024 (OpenBLAS's threads
+on an oversubscribed machine can make it 20 times slower), and a polygon joins every
+pair of its vertices by a spring (8,128 springs at 128)."""
+MAX_SCENE_POINTS = 2048
+"""Points of all bodies together (16 bodies of MAX_BODY_POINTS): memory and time per
+world, and the body contacts test outline points against outlines, up to
+O(points^2) per substep."""
+MAX_COLLIDERS = 256
+"""Bodies, and static colliders: the checks (and the step's broadphase) go pair by pair."""
+MAX_POINT_SUBSTEPS = 1 << 22
+"""Points times substeps, the cost of a step: 4,194,304 point-substeps take 0.1 to 0.4 s
+per world on this project's machine (10M to 30M point-substeps/s)."""
 _COMMON_BODY_KEYS = {
     "name", "builder", "mass", "stiffness", "damping", "restitution", "friction",
     "velocity", "pinned", "shape_stiffness", "area_floor",
@@ -50,79 +93,116 @@ _STATIC_KEYS = {"name", "box", "polygon", "restitution", "friction"}
 
 # --- small validators: each takes the key's path for its message -------------------
 
+_short_repr = reprlib.Repr()
+_short_repr.maxlevel, _short_repr.maxstring, _short_repr.maxother = 3, 40, 40
+
+
+def _shown(value: Any) -> str:
+    """`value` for an error message: shortened, whatever its nesting or length."""
+    if isinstance(value, int) and not isinstance(value, bool) and abs(value) > 10**15:
+        return f"{Decimal(value):.3e}"  # repr would print (or refuse) every digit
+    return _short_repr.repr(value)
+
 
 def _check_keys(where: str, given: Mapping, allowed: set[str]) -> None:
     if not isinstance(given, Mapping):
         raise ValueError(f"{where}: must be a mapping, got {type(given).__name__}")
-    unknown = sorted(set(given) - allowed)
+    unknown = sorted(set(given) - allowed, key=_shown)
     if unknown:
-        raise ValueError(f"{where}: unknown key {unknown[0]!r}; allowed keys: {sorted(allowed)}")
+        raise ValueError(
+            f"{where}: unknown key {_shown(unknown[0])}; allowed keys: {sorted(allowed)}"
+        )
 
 
-def _number(where: str, value: Any, *, low: float | None = None, low_open: bool = False,
-            high: float | None = None) -> float:  # fmt: skip
+def _number(where: str, value: Any, *, low: float = -MAX_MAGNITUDE, low_open: bool = False,
+            high: float = MAX_MAGNITUDE) -> float:  # fmt: skip
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ValueError(f"{where}: must be a number, got {value!r}")
-    value = float(value)
-    if not math.isfinite(value):
+        raise ValueError(f"{where}: must be a number, got {_shown(value)}")
+    if isinstance(value, float) and not math.isfinite(value):
         raise ValueError(f"{where}: must be finite, got {value}")
-    if low is not None and (value <= low if low_open else value < low):
-        raise ValueError(f"{where}: must be {'>' if low_open else '>='} {low:g}, got {value:g}")
-    if high is not None and value > high:
-        raise ValueError(f"{where}: must be <= {high:g}, got {value:g}")
-    return value
+    # Compared before converting: an int too large for a float is out of range, not an
+    # OverflowError.
+    if value < low or (low_open and value == low):
+        raise ValueError(f"{where}: must be {'>' if low_open else '>='} {low:g}, got "
+                         f"{_figure(value)}")  # fmt: skip
+    if value > high:
+        raise ValueError(f"{where}: must be <= {high:g}, got {_figure(value)}")
+    return float(value)
 
 
-def _integer(where: str, value: Any, *, low: int) -> int:
+def _figure(value: float) -> str:
+    if isinstance(value, float):
+        return f"{value:g}"
+    return str(value) if abs(value) < 10**15 else _shown(value)
+
+
+def _integer(where: str, value: Any, *, low: int, high: int) -> int:
     if isinstance(value, bool) or not isinstance(value, int):
-        raise ValueError(f"{where}: must be an integer, got {value!r}")
+        raise ValueError(f"{where}: must be an integer, got {_shown(value)}")
     if value < low:
-        raise ValueError(f"{where}: must be >= {low}, got {value}")
+        raise ValueError(f"{where}: must be >= {low}, got {_figure(value)}")
+    if value > high:
+        raise ValueError(f"{where}: must be <= {high}, got {_figure(value)}")
     return value
 
 
-def _vector(where: str, value: Any) -> np.ndarray:
+def _vector(where: str, value: Any, limit: float = MAX_MAGNITUDE) -> np.ndarray:
+    """A pair [x, y], each within [-limit, limit]."""
     if not isinstance(value, (list, tuple)) or len(value) != 2:
-        raise ValueError(f"{where}: must be a pair [x, y], got {value!r}")
-    return np.array([_number(f"{where}[{i}]", c) for i, c in enumerate(value)])
+        raise ValueError(f"{where}: must be a pair [x, y], got {_shown(value)}")
+    return np.array(
+        [_number(f"{where}[{i}]", c, low=-limit, high=limit) for i, c in enumerate(value)]
+    )
+
+
+def _name(where: str, spec: Mapping, default: str) -> str:
+    name = spec.get("name", default)
+    if not isinstance(name, str):
+        raise ValueError(f"{where}.name: must be a string, got {_shown(name)}")
+    return name
 
 
 def _loop(where: str, value: Any) -> np.ndarray:
     """A simple polygon given as [[x, y], ...]; returned counter-clockwise."""
     if not isinstance(value, (list, tuple)) or len(value) < 3:
-        raise ValueError(f"{where}: must list at least 3 vertices [[x, y], ...], got {value!r}")
-    loop = np.array([_vector(f"{where}[{i}]", p) for i, p in enumerate(value)])
+        raise ValueError(
+            f"{where}: must list at least 3 vertices [[x, y], ...], got {_shown(value)}"
+        )
+    if len(value) > MAX_BODY_POINTS:
+        raise ValueError(f"{where}: must list at most {MAX_BODY_POINTS} vertices, got {len(value)}")
+    loop = np.array([_vector(f"{where}[{i}]", p, MAX_LENGTH) for i, p in enumerate(value)])
     _check_outline(where, loop)
     return loop if signed_area(loop) > 0 else loop[::-1].copy()
 
 
+def _closest_pair(points: np.ndarray) -> tuple[int, int, float]:
+    """(i, j, distance) of the two closest of `points` (n, 2), i < j."""
+    gaps = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
+    gaps[np.tril_indices(len(points))] = np.inf
+    i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+    return int(i), int(j), float(gaps[i, j])
+
+
 def _check_outline(where: str, loop: np.ndarray) -> None:
     """Refuse coincident vertices, zero area and self-crossing loops."""
-    n = len(loop)
-    gaps = np.linalg.norm(loop[:, None, :] - loop[None, :, :], axis=2)
-    gaps[np.diag_indices(n)] = np.inf
-    if gaps.min() < MIN_POINT_SEPARATION:
-        i, j = np.unravel_index(np.argmin(gaps), gaps.shape)
+    i, j, gap = _closest_pair(loop)
+    if gap < MIN_POINT_SEPARATION:
         raise ValueError(f"{where}: vertices {i} and {j} coincide")
     scale = np.ptp(loop, axis=0).max()
     if abs(signed_area(loop)) < 1e-9 * scale * scale:
         raise ValueError(f"{where}: outline has zero area (collinear vertices)")
-    for a in range(n):
-        for b in range(a + 2, n):
-            if a == 0 and b == n - 1:
-                continue  # neighbours through the wrap-around
-            if _segments_cross(loop[a], loop[(a + 1) % n], loop[b], loop[(b + 1) % n]):
-                raise ValueError(f"{where}: outline crosses itself (edges {a} and {b})")
+    crossing = outline_crossing(loop)
+    if crossing is not None:
+        raise ValueError(f"{where}: outline crosses itself (edges {crossing[0]} and "
+                         f"{crossing[1]})")  # fmt: skip
 
 
 def _check_points(where: str, shape: BodyShape) -> None:
     """Refuse coincident points anywhere in a body (not only on its outline) and
     springs of zero rest length: neither has a direction to push along."""
     points = shape.points
-    gaps = np.linalg.norm(points[:, None, :] - points[None, :, :], axis=2)
-    gaps[np.diag_indices(len(points))] = np.inf
-    if gaps.min() < MIN_POINT_SEPARATION:
-        i, j = sorted(np.unravel_index(np.argmin(gaps), gaps.shape))
+    i, j, gap = _closest_pair(points)
+    if gap < MIN_POINT_SEPARATION:
         raise ValueError(f"{where}: points {i} and {j} coincide (closer than "
                          f"{MIN_POINT_SEPARATION:g} m)")  # fmt: skip
     if len(shape.springs):
@@ -132,29 +212,66 @@ def _check_points(where: str, shape: BodyShape) -> None:
             raise ValueError(f"{where}: spring between points {a} and {b} has zero length")
 
 
-def _segments_cross(p1, p2, q1, q2) -> bool:
-    """True if the two segments cross at a single interior point."""
+# --- polygons: crossing edges, points inside, overlap (vectorised over edge pairs) ----
 
-    def orient(a, b, c) -> float:
-        return (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0])
 
-    d1, d2 = orient(q1, q2, p1), orient(q1, q2, p2)
-    d3, d4 = orient(p1, p2, q1), orient(p1, p2, q2)
-    return d1 * d2 < 0 and d3 * d4 < 0
+def _edge_crossings(a: np.ndarray, b: np.ndarray, tolerance: float = 0.0) -> np.ndarray:
+    """Bool (n, m): whether edge i of the closed loop `a` (n, 2), from a[i] to a[i + 1],
+    and edge j of the closed loop `b` (m, 2) cross at a single point inside both, with
+    every endpoint more than `tolerance` m off the other edge's line."""
+
+    def sides(loop: np.ndarray, points: np.ndarray) -> np.ndarray:
+        """m, (edges of loop, points): signed distance of each point left of each edge."""
+        edges = np.roll(loop, -1, axis=0) - loop
+        offsets = points[None, :, :] - loop[:, None, :]
+        across = edges[:, None, 0] * offsets[..., 1] - edges[:, None, 1] * offsets[..., 0]
+        return across / np.linalg.norm(edges, axis=1)[:, None]
+
+    def straddle(first: np.ndarray, second: np.ndarray) -> np.ndarray:
+        return ((first > tolerance) & (second < -tolerance)) | (
+            (first < -tolerance) & (second > tolerance)
+        )
+
+    a_next, b_next = np.roll(a, -1, axis=0), np.roll(b, -1, axis=0)
+    b_across_a = straddle(sides(a, b), sides(a, b_next))
+    a_across_b = straddle(sides(b, a), sides(b, a_next)).T
+    return b_across_a & a_across_b
+
+
+def outline_crossing(loop: np.ndarray) -> tuple[int, int] | None:
+    """The first pair (i, j), i < j, of non-neighbouring edges of the closed loop (n, 2)
+    that cross each other, or None if the loop is simple."""
+    n = len(loop)
+    crossings = np.triu(_edge_crossings(loop, loop), k=2)
+    crossings[0, n - 1] = False  # neighbours through the wrap-around
+    found = np.argwhere(crossings)
+    return (int(found[0, 0]), int(found[0, 1])) if len(found) else None
+
+
+def _points_inside(points: np.ndarray, loop: np.ndarray) -> np.ndarray:
+    """Bool (P,): whether each of `points` (P, 2) is inside the closed loop (k, 2) (even-odd
+    rule, as `contacts.point_in_polygon`)."""
+    x, y = points[:, None, 0], points[:, None, 1]
+    x0, y0 = loop[None, :, 0], loop[None, :, 1]
+    x1, y1 = np.roll(loop, -1, axis=0)[None, :, 0], np.roll(loop, -1, axis=0)[None, :, 1]
+    spans = (y0 > y) != (y1 > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        meet = x0 + (y - y0) * (x1 - x0) / (y1 - y0)
+    return (spans & (x < meet)).sum(axis=1) % 2 == 1
 
 
 def _polygons_overlap(a: np.ndarray, b: np.ndarray) -> bool:
-    """True if the interiors of two simple counter-clockwise polygons intersect
-    (touching along edges or at vertices is fine)."""
-    for i in range(len(a)):
-        for j in range(len(b)):
-            if _segments_cross(a[i], a[(i + 1) % len(a)], b[j], b[(j + 1) % len(b)]):
-                return True
+    """True if the interiors of two simple counter-clockwise polygons intersect deeper
+    than float rounding (touching along edges or at vertices is fine)."""
+    scale = max(np.abs(a).max(), np.abs(b).max(), np.ptp(a, axis=0).max(), np.ptp(b, axis=0).max())
+    if _edge_crossings(a, b, tolerance=1e-12 * scale).any():
+        return True
     # No edges cross: the interiors meet only if some point just inside one polygon,
     # next to its boundary, lies inside the other (this covers nesting, identical
     # polygons and polygons that share part of an edge).
-    return any(point_in_polygon(*p, b, len(b)) for p in _points_just_inside(a)) or any(
-        point_in_polygon(*p, a, len(a)) for p in _points_just_inside(b)
+    return bool(
+        _points_inside(_points_just_inside(a), b).any()
+        or _points_inside(_points_just_inside(b), a).any()
     )
 
 
@@ -173,21 +290,41 @@ def _points_just_inside(loop: np.ndarray) -> np.ndarray:
     return np.vstack([by_edges, by_vertices])
 
 
+def _overlapping_pairs(loops: list[np.ndarray]) -> list[tuple[int, int]]:
+    """The pairs (i, j), i < j, of `loops` whose interiors overlap, in order."""
+    if not loops:
+        return []
+    boxes = np.array([[*loop.min(axis=0), *loop.max(axis=0)] for loop in loops])
+    low, high = boxes[:, None, :2], boxes[None, :, 2:]
+    meet = np.triu(((low < high) & (boxes[None, :, :2] < boxes[:, None, 2:])).all(axis=2), k=1)
+    return [(i, j) for i, j in np.argwhere(meet) if _polygons_overlap(loops[i], loops[j])]
+
+
 # --- bodies and colliders --------------------------------------------------------
+
+
+def _rectangle(where: str, spec: Mapping, default_size: Any = None) -> BodyShape:
+    """The rectangle of a body or static box spec (its center, size and angle)."""
+    size = _vector(f"{where}.size", spec.get("size", default_size), MAX_LENGTH)
+    if (size <= 0).any():
+        raise ValueError(f"{where}.size: both sides must be > 0, got {size.tolist()}")
+    angle = _number(f"{where}.angle", spec.get("angle", 0.0))
+    return builders.rectangle(_vector(f"{where}.center", spec["center"], MAX_LENGTH), size, angle)
 
 
 def _build_shape(where: str, spec: Mapping) -> BodyShape:
     builder = spec["builder"]
     if builder == "rectangle":
-        size = _vector(f"{where}.size", spec.get("size", [1.0, 1.0]))
-        if (size <= 0).any():
-            raise ValueError(f"{where}.size: both sides must be > 0, got {size.tolist()}")
-        angle = _number(f"{where}.angle", spec.get("angle", 0.0))
-        return builders.rectangle(_vector(f"{where}.center", spec["center"]), size, angle)
+        return _rectangle(where, spec, [1.0, 1.0])
     if builder in ("ring_blob", "pressure_ring"):
-        radius = _number(f"{where}.radius", spec.get("radius", 0.5), low=0.0, low_open=True)
-        points = _integer(f"{where}.points", spec.get("points", 24), low=3)
-        center = _vector(f"{where}.center", spec["center"])
+        radius = _number(
+            f"{where}.radius", spec.get("radius", 0.5), low=0.0, low_open=True, high=MAX_LENGTH
+        )
+        hub = 1 if builder == "ring_blob" else 0
+        points = _integer(
+            f"{where}.points", spec.get("points", 24), low=3, high=MAX_BODY_POINTS - hub
+        )
+        center = _vector(f"{where}.center", spec["center"], MAX_LENGTH)
         build = builders.ring_blob if builder == "ring_blob" else builders.pressure_ring
         return build(center, radius, points)
     return builders.polygon(_loop(f"{where}.vertices", spec["vertices"]))
@@ -199,7 +336,7 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
     builder = spec.get("builder")
     if not isinstance(builder, str) or builder not in _BUILDER_KEYS:
         allowed = sorted(_BUILDER_KEYS)
-        raise ValueError(f"{where}.builder: must be one of {allowed}, got {builder!r}")
+        raise ValueError(f"{where}.builder: must be one of {allowed}, got {_shown(builder)}")
     _check_keys(where, spec, _COMMON_BODY_KEYS | _BUILDER_KEYS[builder])
     required = {"polygon": "vertices"}.get(builder, "center")
     if required not in spec:
@@ -207,26 +344,27 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
     shape = _build_shape(where, spec)
     _check_outline(f"{where} outline", shape.points[shape.outline])
     _check_points(where, shape)
-    mass = _number(f"{where}.mass", spec.get("mass", 1.0), low=0.0, low_open=True)
+    mass = _number(f"{where}.mass", spec.get("mass", 1.0), low=MIN_MAGNITUDE)
     pinned = spec.get("pinned", [])
     if not isinstance(pinned, list) or any(
         isinstance(p, bool) or not isinstance(p, int) or not 0 <= p < len(shape.points)
         for p in pinned
     ):
         raise ValueError(
-            f"{where}.pinned: must list point indices in [0, {len(shape.points)}), got {pinned!r}"
+            f"{where}.pinned: must list point indices in [0, {len(shape.points)}), "
+            f"got {_shown(pinned)}"
         )
     gas, min_area = 0.0, 0.0
     if builder == "pressure_ring":
-        pressure = _number(f"{where}.pressure", spec.get("pressure", 50.0), low=0.0, low_open=True)
+        pressure = _number(f"{where}.pressure", spec.get("pressure", 50.0), low=MIN_MAGNITUDE)
         fraction = _number(
             f"{where}.min_area_fraction", spec.get("min_area_fraction", 0.05),
-            low=0.0, low_open=True, high=1.0,
+            low=MIN_MAGNITUDE, high=1.0,
         )  # fmt: skip
         rest_area = signed_area(shape.points[shape.outline])
         gas, min_area = pressure * rest_area, fraction * rest_area
     return {
-        "name": str(spec.get("name", f"body{index}")),
+        "name": _name(where, spec, f"body{index}"),
         "builder": builder,
         "shape": shape,
         "point_mass": mass / len(shape.points),
@@ -252,11 +390,7 @@ def _box_loop(where: str, spec: Any) -> np.ndarray:
     _check_keys(where, spec, {"center", "size", "angle"})
     if "center" not in spec or "size" not in spec:
         raise ValueError(f"{where}: needs 'center' and 'size'")
-    size = _vector(f"{where}.size", spec["size"])
-    if (size <= 0).any():
-        raise ValueError(f"{where}.size: both sides must be > 0, got {size.tolist()}")
-    angle = _number(f"{where}.angle", spec.get("angle", 0.0))
-    return builders.rectangle(_vector(f"{where}.center", spec["center"]), size, angle).points
+    return _rectangle(where, spec).points
 
 
 def _static(where: str, spec: Mapping, index: int) -> dict:
@@ -267,7 +401,7 @@ def _static(where: str, spec: Mapping, index: int) -> dict:
     if loop is None:
         loop = _loop(f"{where}.polygon", spec["polygon"])
     return {
-        "name": str(spec.get("name", f"static{index}")),
+        "name": _name(where, spec, f"static{index}"),
         "loop": loop,
         "restitution": _number(
             f"{where}.restitution", spec.get("restitution", DEFAULT_RESTITUTION), low=0.0, high=1.0
@@ -281,9 +415,10 @@ def arena_statics(spec: Mapping) -> tuple[tuple[float, float], list[dict]]:
     floor, ceiling and walls as static collider specs that touch at the corners but
     do not overlap."""
     _check_keys("arena", spec, _ARENA_KEYS)
-    width = _number("arena.width", spec.get("width", 10.0), low=0.0, low_open=True)
-    height = _number("arena.height", spec.get("height", 7.5), low=0.0, low_open=True)
-    wall = _number("arena.wall_thickness", spec.get("wall_thickness", 1.0), low=0.0, low_open=True)
+    width, height, wall = (
+        _number(f"arena.{key}", spec.get(key, default), low=0.0, low_open=True, high=MAX_LENGTH)
+        for key, default in (("width", 10.0), ("height", 7.5), ("wall_thickness", 1.0))
+    )
     material = {k: spec[k] for k in ("restitution", "friction") if k in spec}
     boxes = {
         "floor": ([width / 2, -wall / 2], [width + 2 * wall, wall]),
@@ -306,16 +441,26 @@ class Scene:
     def __init__(self, spec: Mapping[str, Any]) -> None:
         _check_keys("scene", spec, _SCENE_KEYS)
         self.spec = dict(spec)
-        self.dt = _number("dt", spec.get("dt", 1.0 / 60.0), low=0.0, low_open=True)
-        self.requested_substeps = _integer("substeps", spec.get("substeps", 8), low=1)
+        self.requested_substeps = _integer(
+            "substeps", spec.get("substeps", 8), low=1, high=MAX_SUBSTEPS
+        )
         """The substeps the scene asked for."""
+        self.dt = _number("dt", spec.get("dt", 1.0 / 60.0), low=0.0, low_open=True, high=MAX_DT)
+        if self.dt / self.requested_substeps < MIN_SUBSTEP:
+            shortest = self.requested_substeps * MIN_SUBSTEP
+            raise ValueError(
+                f"dt: must be >= {shortest:g} s ({self.requested_substeps} substeps of at least "
+                f"{MIN_SUBSTEP:g} s), got {self.dt:g}"
+            )
         self.auto_substeps = spec.get("auto_substeps", True)
         if not isinstance(self.auto_substeps, bool):
-            raise ValueError(f"auto_substeps: must be true or false, got {self.auto_substeps!r}")
+            raise ValueError(
+                f"auto_substeps: must be true or false, got {_shown(self.auto_substeps)}"
+            )
         self.integrator = spec.get("integrator", "semi_implicit_euler")
         if not isinstance(self.integrator, str) or self.integrator not in INTEGRATORS:
             raise ValueError(
-                f"integrator: unknown integrator {self.integrator!r}; "
+                f"integrator: unknown integrator {_shown(self.integrator)}; "
                 f"valid integrators: {sorted(INTEGRATORS)}"
             )
         self.gravity = _vector("gravity", spec.get("gravity", [0.0, -9.81]))
@@ -326,10 +471,25 @@ class Scene:
         bodies = spec.get("bodies", [])
         if not isinstance(bodies, list) or not bodies:
             raise ValueError("bodies: must be a non-empty list of bodies")
+        if len(bodies) > MAX_COLLIDERS:
+            raise ValueError(f"bodies: must list at most {MAX_COLLIDERS} bodies, got {len(bodies)}")
         self.bodies = [_body(f"bodies[{i}]", b, i) for i, b in enumerate(bodies)]
+        self.num_points = sum(len(b["shape"].points) for b in self.bodies)
+        """Points of all bodies."""
+        if self.num_points > MAX_SCENE_POINTS:
+            raise ValueError(
+                f"bodies: must have at most {MAX_SCENE_POINTS} points in all, got {self.num_points}"
+            )
+        names = [b["name"] for b in self.bodies]
+        if len(set(names)) != len(names):
+            raise ValueError(f"bodies: names must be unique, got {_shown(names)}")
         statics = spec.get("statics", [])
         if not isinstance(statics, list):
             raise ValueError("statics: must be a list of static colliders")
+        if len(statics) > MAX_COLLIDERS:
+            raise ValueError(
+                f"statics: must list at most {MAX_COLLIDERS} static colliders, got {len(statics)}"
+            )
         static_specs = [(f"statics[{i}]", s) for i, s in enumerate(statics)]
         self.arena_size: tuple[float, float] | None = None
         """(width, height) in m of the scene's arena, if it has one."""
@@ -337,20 +497,49 @@ class Scene:
             self.arena_size, walls = arena_statics(spec["arena"])
             static_specs += [(f"arena.{s['name']}", s) for s in walls]
         self.statics = [_static(where, s, i) for i, (where, s) in enumerate(static_specs)]
-        for i, a in enumerate(self.statics):
-            for b in self.statics[i + 1 :]:
-                if _polygons_overlap(a["loop"], b["loop"]):
-                    raise ValueError(
-                        f"statics: colliders {a['name']!r} and {b['name']!r} overlap; "
-                        "static colliders may touch but not overlap"
-                    )
-        names = [b["name"] for b in self.bodies]
-        if len(set(names)) != len(names):
-            raise ValueError(f"bodies: names must be unique, got {names}")
+        self._check_overlaps()
         self.effects = self._effects(spec.get("effects"))
+        self._check_cost(self.requested_substeps)
         self.substeps = self._stable_substeps()
         """The substeps a step runs: the requested ones, or more if `auto_substeps`
         found them unstable for the scene's stiffest mode (see `health.py`)."""
+        self._check_cost(self.substeps)
+
+    def _check_cost(self, substeps: int) -> None:
+        """Refuse a step of more than MAX_POINT_SUBSTEPS point-substeps."""
+        if substeps * self.num_points > MAX_POINT_SUBSTEPS:
+            raise ValueError(
+                f"substeps: {substeps} substeps of {self.num_points} points are "
+                f"{substeps * self.num_points:,} point-substeps per step; at most "
+                f"{MAX_POINT_SUBSTEPS:,} (fewer points, or fewer or longer substeps)"
+            )
+
+    def _check_overlaps(self) -> None:
+        """Refuse static colliders that overlap each other, and bodies that start inside
+        a static collider or another body (touching is fine)."""
+        outlines = [b["shape"].points[b["shape"].outline] for b in self.bodies]
+        loops = [s["loop"] for s in self.statics] + outlines
+        pairs = _overlapping_pairs(loops)
+        statics = len(self.statics)
+        # Report overlapping statics first: they are the scene's frame.
+        for i, j in sorted(pairs, key=lambda pair: pair[1] >= statics):
+            if j < statics:
+                a, b = self.statics[i]["name"], self.statics[j]["name"]
+                raise ValueError(
+                    f"statics: colliders {a!r} and {b!r} overlap; "
+                    "static colliders may touch but not overlap"
+                )
+            body = self.bodies[j - statics]["name"]
+            if i < statics:
+                raise ValueError(
+                    f"bodies[{j - statics}]: {body!r} starts inside static "
+                    f"{self.statics[i]['name']!r}; bodies may touch static colliders but not "
+                    "overlap them"
+                )
+            raise ValueError(
+                f"bodies[{j - statics}]: {body!r} starts inside body "
+                f"{self.bodies[i - statics]['name']!r}; bodies may touch but not overlap"
+            )
 
     def _stable_substeps(self) -> int:
         """`requested_substeps`, raised to the fewest that are stable when
@@ -365,6 +554,11 @@ class Scene:
             raise ValueError(
                 f"substeps: {report}; no substep count up to {MAX_AUTO_SUBSTEPS} is stable "
                 "with this integrator: use integrator 'implicit_euler' or softer springs"
+            )
+        if self.dt / needed < MIN_SUBSTEP:
+            raise ValueError(
+                f"substeps: {report}; it needs substeps >= {needed}, a substep shorter than "
+                f"{MIN_SUBSTEP:g} s: use integrator 'implicit_euler' or softer springs"
             )
         if not self.auto_substeps:
             h = self.dt / needed

@@ -405,7 +405,10 @@ def test_a_scene_with_no_room_to_spawn_is_refused():
     def with_wall(center_y: float, height: float) -> dict:
         wall = {"name": "wall", "builder": "rectangle", "center": [5.0, center_y],
                 "size": [9.5, height]}  # fmt: skip
-        return {**scene, "bodies": [*scene["bodies"], wall]}
+        # The squishy's place in the scene clear of the wall (a scene may not start bodies
+        # inside each other); the task spawns it at 5.8 m whatever that place.
+        squishy = {**scene["bodies"][0], "center": [5.0, 0.6]}
+        return {**scene, "bodies": [squishy, wall]}
 
     with pytest.raises(ValueError, match=r"spawns at height 5\.8 m"):
         DropTask(1, TaskConfig(scene=with_wall(5.8, 0.4)))

@@ -73,10 +73,12 @@ BAD = [
         id="unknown static key",
     ),
     pytest.param(
-        _with("bodies[0].mass", -1.0), r"bodies\[0\]\.mass: must be > 0, got -1", id="negative mass"
+        _with("bodies[0].mass", -1.0),
+        r"bodies\[0\]\.mass: must be >= 1e-09, got -1",
+        id="negative mass",
     ),
     pytest.param(
-        _with("bodies[2].mass", 0), r"bodies\[2\]\.mass: must be > 0, got 0", id="zero mass"
+        _with("bodies[2].mass", 0), r"bodies\[2\]\.mass: must be >= 1e-09, got 0", id="zero mass"
     ),
     pytest.param(
         _with("bodies[0].mass", float("nan")), r"bodies\[0\]\.mass: must be finite", id="nan mass"
@@ -276,7 +278,9 @@ BAD = [
         _with("bodies[2].radius", 0.0), r"bodies\[2\]\.radius: must be > 0", id="zero radius"
     ),
     pytest.param(
-        _with("bodies[3].pressure", 0.0), r"bodies\[3\]\.pressure: must be > 0", id="zero pressure"
+        _with("bodies[3].pressure", 0.0),
+        r"bodies\[3\]\.pressure: must be >= 1e-09",
+        id="zero pressure",
     ),
     pytest.param(
         _with("bodies[3].min_area_fraction", 2.0),
@@ -334,12 +338,6 @@ BAD = [
 ]
 
 
-@pytest.mark.parametrize(("spec", "pattern"), BAD)
-def test_bad_scene_raises_a_value_error_naming_the_key(spec, pattern):
-    with pytest.raises(ValueError, match="^" + pattern):
-        Scene(spec)
-
-
 def test_valid_effect_names_are_listed_in_the_unknown_effect_message():
     with pytest.raises(ValueError) as info:
         Scene({**_good(), "effects": ["magic"]})
@@ -366,9 +364,9 @@ def test_touching_static_colliders_are_allowed():
     spec = {
         **_good(),
         "statics": [
-            {"name": "a", "box": {"center": [0, 0], "size": [1, 1]}},
-            {"name": "b", "box": {"center": [1, 0], "size": [1, 1]}},
-            {"name": "c", "polygon": [[-0.5, 0.5], [0.5, 0.5], [0, 1.5]]},
+            {"name": "a", "box": {"center": [-10, 0], "size": [1, 1]}},
+            {"name": "b", "box": {"center": [-9, 0], "size": [1, 1]}},
+            {"name": "c", "polygon": [[-10.5, 0.5], [-9.5, 0.5], [-10, 1.5]]},
         ],
     }
     assert len(Scene(spec).statics) == 3
@@ -405,7 +403,7 @@ def test_a_bad_yaml_file_raises_the_same_error(tmp_path):
     path.write_text(
         "dt: 0.01\nbodies:\n  - {builder: rectangle, center: [0, 0], mass: -2}\n", "utf-8"
     )
-    with pytest.raises(ValueError, match=r"^bodies\[0\]\.mass: must be > 0, got -2"):
+    with pytest.raises(ValueError, match=r"^bodies\[0\]\.mass: must be >= 1e-09, got -2"):
         load_scene(path)
 
 
@@ -451,3 +449,258 @@ def test_scene_dict_is_not_modified_by_validation():
     np.testing.assert_array_equal(
         Scene(spec).model()[1].initial_positions.shape, (4 + 3 + 25 + 16, 2)
     )
+
+
+# --- limits: what the simulator can represent and step (docs/reliability.md) ---------------
+
+
+def _ring(count: int, radius: float = 1.0) -> list[list[float]]:
+    angles = 2.0 * np.pi * np.arange(count) / count
+    return [[float(radius * np.cos(a)), float(radius * np.sin(a))] for a in angles]
+
+
+def _blobs(count: int, points: int) -> list[dict]:
+    """`count` ring blobs of `points` rim points, 1 m radius, 2.5 m apart."""
+    return [H.blob(f"b{i}", (2.5 * i, 20.0), radius=1.0, points=points) for i in range(count)]
+
+
+def _nested(depth: int) -> list:
+    value: list = []
+    for _ in range(depth):
+        value = [value]
+    return value
+
+
+LIMITS = [
+    pytest.param(
+        {**_good(), "substeps": 1_000_000_000},
+        r"substeps: must be <= 4096, got 1000000000",
+        id="a billion substeps",
+    ),
+    pytest.param(
+        {**_good(), "dt": 1e-300},
+        r"dt: must be >= 8e-06 s \(8 substeps of at least 1e-06 s\), got 1e-300",
+        id="dt of 1e-300 s",
+    ),
+    pytest.param({**_good(), "dt": 2.0}, r"dt: must be <= 1, got 2", id="dt of 2 s"),
+    pytest.param(
+        _with("bodies[2].points", 1_000_000),
+        r"bodies\[2\]\.points: must be <= 127, got 1000000",
+        id="a million points",
+    ),
+    pytest.param(
+        _with("bodies[2].points", 3000), r"bodies\[2\]\.points: must be <= 127", id="3000 points"
+    ),
+    pytest.param(
+        _with("bodies[3].points", 129),
+        r"bodies\[3\]\.points: must be <= 128, got 129",
+        id="balloon of 129 points",
+    ),
+    pytest.param(
+        _with("bodies[0].vertices", _ring(129)),
+        r"bodies\[0\]\.vertices: must list at most 128 vertices, got 129",
+        id="polygon of 129 vertices",
+    ),
+    pytest.param(
+        _with("statics[0]", {"polygon": _ring(10_000)}),
+        r"statics\[0\]\.polygon: must list at most 128 vertices, got 10000",
+        id="static polygon of 10000 vertices",
+    ),
+    pytest.param(
+        {**_good(), "bodies": [H.rectangle(f"r{i}", (i, 10.0)) for i in range(257)]},
+        r"bodies: must list at most 256 bodies, got 257",
+        id="257 bodies",
+    ),
+    pytest.param(
+        {**_good(), "statics": [H.floor(-2.0 * i) | {"name": f"s{i}"} for i in range(257)]},
+        r"statics: must list at most 256 static colliders, got 257",
+        id="257 statics",
+    ),
+    pytest.param(
+        {**_good(), "bodies": _blobs(17, 127)},
+        r"bodies: must have at most 2048 points in all, got 2176",
+        id="2176 points in all",
+    ),
+    pytest.param(
+        {**_good(), "bodies": _blobs(9, 127), "substeps": 4096},
+        r"substeps: 4096 substeps of 1152 points are 4,718,592 point-substeps per step; "
+        r"at most 4,194,304",
+        id="too costly a step",
+    ),
+    pytest.param(
+        H.scene([H.blob("b", (0, 0), mass=0.01, stiffness=1e8)], dt=1e-3, substeps=1),
+        r"substeps: .* it needs substeps >= 1805, a substep shorter than 1e-06 s",
+        id="stable only below a microsecond",
+    ),
+    pytest.param(
+        _with("bodies[0].mass", 10**400),
+        r"bodies\[0\]\.mass: must be <= 1e\+09, got 1\.000e\+400",
+        id="400-digit mass",
+    ),
+    pytest.param(
+        _with("bodies[0].mass", -(10**5000)),
+        r"bodies\[0\]\.mass: must be >= 1e-09, got -1\.000e\+5000",
+        id="5000-digit mass",
+    ),
+    pytest.param(
+        _with("bodies[0].mass", 1e-320),
+        r"bodies\[0\]\.mass: must be >= 1e-09, got 9\.99989e-321",
+        id="subnormal mass",
+    ),
+    pytest.param(
+        _with("bodies[2].radius", 1e300),
+        r"bodies\[2\]\.radius: must be <= 1e\+06, got 1e\+300",
+        id="radius of 1e300 m",
+    ),
+    pytest.param(
+        _with("bodies[1].center", [1e7, 3.0]),
+        r"bodies\[1\]\.center\[0\]: must be <= 1e\+06",
+        id="centre 1e7 m out",
+    ),
+    pytest.param(
+        _with("bodies[1].size", [0.5, 2e6]),
+        r"bodies\[1\]\.size\[1\]: must be <= 1e\+06",
+        id="box 2e6 m tall",
+    ),
+    pytest.param(
+        _with("bodies[0].vertices", [[0, 0], [1e7, 0], [0, 1]]),
+        r"bodies\[0\]\.vertices\[1\]\[0\]: must be <= 1e\+06",
+        id="vertex 1e7 m out",
+    ),
+    pytest.param(
+        _with("statics[0].box.center", [3.0, -1e7]),
+        r"statics\[0\]\.box\.center\[1\]: must be >= -1e\+06",
+        id="static 1e7 m down",
+    ),
+    pytest.param(
+        {**_good(), "arena": {"width": 1e7}}, r"arena\.width: must be <= 1e\+06", id="wide arena"
+    ),
+    pytest.param(
+        _with("bodies[1].stiffness", 1e10),
+        r"bodies\[1\]\.stiffness: must be <= 1e\+09",
+        id="stiffness 1e10",
+    ),
+    pytest.param(
+        _with("bodies[1].velocity", [0.0, -1e10]),
+        r"bodies\[1\]\.velocity\[1\]: must be >= -1e\+09",
+        id="speed 1e10",
+    ),
+    pytest.param(
+        {**_good(), "gravity": [0.0, -1e300]}, r"gravity\[1\]: must be >= -1e\+09", id="gravity"
+    ),
+    pytest.param(
+        _with("bodies[3].min_area_fraction", 1e-300),
+        r"bodies\[3\]\.min_area_fraction: must be >= 1e-09",
+        id="min area 1e-300",
+    ),
+    pytest.param(
+        _with("bodies[0].name", ["tri"]),
+        r"bodies\[0\]\.name: must be a string, got \['tri'\]",
+        id="list name",
+    ),
+    pytest.param(
+        _with("bodies[1]", {**H.rectangle("box", (3.0, 3.0)), 7: "seven", "colour": "red"}),
+        r"bodies\[1\]: unknown key 'colour'",
+        id="number key",
+    ),
+    pytest.param(
+        _with("bodies[0].vertices", _nested(100_000)),
+        r"bodies\[0\]\.vertices: must list at least 3 vertices \[\[x, y\], \.\.\.\], got \[\[\[",
+        id="nested 100000 deep",
+    ),
+]
+
+
+def test_the_largest_bodies_allowed_are_accepted():
+    # One point under each limit that the tests above go over. Every point pinned (no
+    # stiffest mode to solve for: the eigensolver is the slow part of the check).
+    blobs = [{**blob, "pinned": list(range(128))} for blob in _blobs(16, 127)]
+    assert Scene(H.scene(blobs)).num_points == 16 * 128 == 2048
+    ring = {"pinned": list(range(128))}
+    balloon = Scene(H.scene([H.balloon("balloon", (0.0, 0.0), points=128, **ring)]))
+    polygon = Scene(H.scene([H.polygon("polygon", _ring(128), **ring)]))
+    assert balloon.num_points == polygon.num_points == 128
+
+
+# --- bodies start clear of the colliders and of each other ------------------------------------
+
+ARENA = {"width": 10.0, "height": 7.5}
+
+STARTS_INSIDE = [
+    pytest.param(
+        H.scene([H.blob("blob", (5.0, 0.33), radius=1.0)], arena=ARENA),
+        r"bodies\[0\]: 'blob' starts inside static 'floor'",
+        id="half inside the floor",
+    ),
+    pytest.param(
+        H.scene([H.blob("a", (5.0, 3.0)), H.blob("b", (5.0, 3.0))]),
+        r"bodies\[1\]: 'b' starts inside body 'a'",
+        id="same centre",
+    ),
+    pytest.param(
+        H.scene([H.blob("a", (5.0, 3.0)), H.blob("b", (5.999, 3.0))]),
+        r"bodies\[1\]: 'b' starts inside body 'a'",
+        id="1 mm into each other",
+    ),
+    pytest.param(
+        H.scene(
+            [H.rectangle("small", (0.3, 0.0), (0.2, 0.2))],
+            statics=[{"name": "big", "box": {"center": [0.0, 0.0], "size": [2.0, 2.0]}}],
+        ),
+        r"bodies\[0\]: 'small' starts inside static 'big'",
+        id="inside a static",
+    ),
+    pytest.param(
+        H.scene(
+            [H.blob("blob", (0.0, 0.0))],
+            statics=[{"name": "peg", "box": {"center": [0.1, 0.0], "size": [0.2, 0.2]}}],
+        ),
+        r"bodies\[0\]: 'blob' starts inside static 'peg'",
+        id="a static inside",
+    ),
+    pytest.param(
+        # A plus sign: every vertex of each bar outside the other, only edges cross.
+        H.scene(
+            [
+                H.rectangle("bar", (0.0, 0.0), (4.0, 0.2)),
+                H.rectangle("post", (1.1, 0.5), (0.2, 5.0)),
+            ]
+        ),
+        r"bodies\[1\]: 'post' starts inside body 'bar'",
+        id="crossing bars",
+    ),
+    pytest.param(
+        {**_good(), "statics": [], "arena": {"width": 10.0}, "bodies": [H.blob("x", (9.8, 3.0))]},
+        r"bodies\[0\]: 'x' starts inside static 'right_wall'",
+        id="into the arena wall",
+    ),
+]
+
+
+@pytest.mark.parametrize(("spec", "pattern"), BAD + LIMITS + STARTS_INSIDE)
+def test_bad_scene_raises_a_value_error_naming_the_key(spec, pattern):
+    with pytest.raises(ValueError, match="^" + pattern) as info:
+        Scene(spec)
+    assert len(str(info.value)) < 300  # shortened, however big or deep the value
+
+
+def test_bodies_that_start_touching_are_accepted():
+    box = (0.4, 0.4)
+    corner_up = 0.2 * np.sqrt(2.0)
+    spec = H.scene(
+        [
+            H.rectangle("on_floor", (0.0, 0.2), box),
+            H.rectangle("beside", (0.4, 0.2), box),
+            H.rectangle("on_top", (0.0, 0.6), box),
+            H.rectangle("on_its_corner", (2.0, corner_up), box, angle=np.pi / 4),
+            H.blob("blob", (-2.0, 0.5)),
+            H.polygon("apex_down", [(4.0, 0.0), (4.5, 1.0), (3.5, 1.0)]),
+        ],
+        statics=[H.floor()],
+    )
+    assert len(Scene(spec).bodies) == 6
+
+
+@pytest.mark.parametrize("name", ["default", "boxes", "balloons"])
+def test_every_bundled_scene_loads(name):
+    assert load_scene(name).bodies

@@ -19,7 +19,7 @@ from collections.abc import Callable
 import numpy as np
 
 from squishy_env.physics.forces import outline_areas
-from squishy_env.physics.scene import Scene, _segments_cross
+from squishy_env.physics.scene import Scene, outline_crossing
 from squishy_env.physics.state import State
 from squishy_env.physics.world import World
 
@@ -69,14 +69,7 @@ def scene(bodies, **keys) -> dict:
 
 def simple(loop: np.ndarray) -> bool:
     """Whether the closed loop (n, 2) does not cross itself."""
-    n = len(loop)
-    for a in range(n):
-        for b in range(a + 2, n):
-            if a == 0 and b == n - 1:
-                continue
-            if _segments_cross(loop[a], loop[(a + 1) % n], loop[b], loop[(b + 1) % n]):
-                return False
-    return True
+    return outline_crossing(loop) is None
 
 
 class Run:

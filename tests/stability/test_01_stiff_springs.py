@@ -98,6 +98,6 @@ def test_stiff_springs_without_auto_substeps_are_refused_with_the_step_they_need
 
 
 def test_a_scene_no_substep_count_can_stabilise_is_refused():
-    spec = _stiff_drop(1e8, integrator="semi_implicit_euler")
+    spec = _stiff_drop(1e6, integrator="semi_implicit_euler")
     with pytest.raises(ValueError, match=r"no substep count up to 4096 is stable"):
         Scene(spec)

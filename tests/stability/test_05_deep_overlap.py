@@ -20,8 +20,11 @@ from tests.stability.scenario import REST_SPEED, Run, blob, scene
 @pytest.mark.parametrize("gravity", [0.0, -9.81], ids=["floating", "on-the-floor"])
 def test_blobs_spawned_half_inside_each_other_separate_within_a_second(gravity):
     y = 3.0 if gravity == 0.0 else 0.5 + 1e-3
-    spec = scene([blob("a", (4.75, y)), blob("b", (5.25, y))], gravity=[0.0, gravity])
+    spec = scene([blob("a", (4.75, y)), blob("b", (6.25, y))], gravity=[0.0, gravity])
     run = Run(spec)
+    # Built apart (a scene may not start bodies inside each other), then b is moved to 5.25.
+    start, stop = run.model.body_point_ranges[1]
+    run.state.positions[:, start:stop, 0] -= 1.0
     assert run.points_inside("a", "b") > 0
     separated = None
     for _ in range(600):

@@ -33,9 +33,10 @@ def test_health_reports_penetration_inversion_and_non_finite_state_per_world():
 
 
 def test_a_static_corner_inside_a_body_counts_as_penetration():
-    spec = scene([blob("a", (5.0, 2.0))], statics=[{"name": "peg", "box": {
+    spec = scene([blob("a", (5.0, 4.0))], statics=[{"name": "peg", "box": {
         "center": [5.0, 1.55], "size": [0.2, 0.2]}}])  # fmt: skip
     run = Run(spec)
+    run.state.positions[..., 1] -= 2.0  # onto the peg: a scene may not start it there
     # The peg's top corners (y = 1.65) are 0.15 m inside the blob's bottom (y = 1.5).
     assert run.world.health(run.state)["max_penetration"][0] > 0.1
 
