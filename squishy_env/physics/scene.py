@@ -73,6 +73,10 @@ MAX_COLLIDERS = 256
 MAX_POINT_SUBSTEPS = 1 << 22
 """Points times substeps, the cost of a step: 4,194,304 point-substeps take 0.1 to 0.4 s
 per world on this project's machine (10M to 30M point-substeps/s)."""
+MAX_YAML_DEPTH = 32
+"""`read_yaml` refuses nesting deeper than this (PyYAML would recurse until a
+RecursionError); a scene needs 5 levels."""
+
 _COMMON_BODY_KEYS = {
     "name", "builder", "mass", "stiffness", "damping", "restitution", "friction",
     "velocity", "pinned", "shape_stiffness", "area_floor",
@@ -691,19 +695,94 @@ def bundled_scene_path(name: str) -> Path:
     return Path(str(folder / f"{name}.yaml"))
 
 
+class _StrictLoader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing a repeated key in a mapping (PyYAML keeps the last),
+    nesting deeper than MAX_YAML_DEPTH (PyYAML recurses until a RecursionError) and an
+    integer too long for Python to convert; each with its line and where it is."""
+
+    def __init__(self, stream: str) -> None:
+        super().__init__(stream)
+        self.key_path: list[str] = []
+        """Where the node being composed is: ["bodies", "[0]", ".mass"]."""
+
+    def refusal(self, line: int, problem: str) -> ValueError:
+        where = "".join(self.key_path).lstrip(".")
+        return ValueError(
+            f"line {line}: {where}: {problem}" if where else f"line {line}: {problem}"
+        )
+
+    def compose_node(self, parent: yaml.Node | None, index: Any) -> yaml.Node:
+        if isinstance(index, yaml.ScalarNode):  # a mapping's value, under its key
+            self.key_path.append(f".{index.value}")
+        else:  # a list item, a mapping's key, or the document
+            self.key_path.append(f"[{index}]" if isinstance(index, int) else "")
+        try:
+            if len(self.key_path) > MAX_YAML_DEPTH:
+                line = self.peek_event().start_mark.line + 1
+                raise self.refusal(line, f"nested more than {MAX_YAML_DEPTH} levels deep")
+            return super().compose_node(parent, index)
+        finally:
+            self.key_path.pop()
+
+    def compose_mapping_node(self, anchor: str | None) -> yaml.MappingNode:
+        node = super().compose_mapping_node(anchor)
+        first_lines: dict[tuple[str, str], int] = {}
+        for key, _ in node.value:
+            if not isinstance(key, yaml.ScalarNode):
+                continue
+            line, identity = key.start_mark.line + 1, (key.tag, key.value)
+            if identity in first_lines:
+                first = first_lines[identity]
+                raise self.refusal(
+                    line, f"key {_shown(key.value)} repeated (first on line {first})"
+                )
+            first_lines[identity] = line
+        return node
+
+    def construct_yaml_int(self, node: yaml.ScalarNode) -> int:
+        try:
+            return super().construct_yaml_int(node)
+        except ValueError:  # longer than sys.get_int_max_str_digits()
+            raise ValueError(
+                f"line {node.start_mark.line + 1}: an integer of {len(node.value)} digits"
+            ) from None
+
+
+_StrictLoader.add_constructor("tag:yaml.org,2002:int", _StrictLoader.construct_yaml_int)
+
+
+def read_yaml(path: str | Path) -> Any:
+    """The document in the YAML file at `path`, read by a safe loader that also refuses
+    repeated keys and nesting deeper than MAX_YAML_DEPTH. Every problem (no such file,
+    not UTF-8 text, not valid YAML, a refused document) is a one-line `ValueError`
+    starting with the path."""
+    path = Path(path)
+    if not path.is_file():
+        raise ValueError(f"file {str(path)!r} does not exist")
+    try:
+        text = path.read_text(encoding="utf-8")
+    except (OSError, UnicodeDecodeError) as error:
+        raise ValueError(f"{path}: cannot be read as UTF-8 text ({error})") from None
+    loader = _StrictLoader(text)
+    try:
+        return loader.get_single_data()
+    except yaml.YAMLError as error:
+        raise ValueError(f"{path}: not valid YAML ({error})".replace("\n", " ")) from None
+    except ValueError as error:
+        raise ValueError(f"{path}: {error}") from None
+    finally:
+        loader.dispose()
+
+
 def load_scene(source: str | Path | Mapping[str, Any]) -> Scene:
-    """A `Scene` from a dict, a YAML path, or the name of a bundled scene."""
+    """A `Scene` from a dict, a YAML path (read by `read_yaml`), or the name of a
+    bundled scene."""
     if isinstance(source, Mapping):
         return Scene(source)
     path = Path(source)
     if not path.suffix and not path.exists():
         path = bundled_scene_path(str(source))
-    if not path.is_file():
-        raise ValueError(f"scene file {str(path)!r} does not exist")
-    try:
-        spec = yaml.safe_load(path.read_text())
-    except yaml.YAMLError as error:
-        raise ValueError(f"{path}: not valid YAML ({error})".replace("\n", " ")) from None
+    spec = read_yaml(path)
     if not isinstance(spec, Mapping):
         raise ValueError(f"{path}: a scene file must hold a mapping of keys")
     return Scene(spec)

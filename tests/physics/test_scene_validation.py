@@ -12,6 +12,7 @@ from squishy_env.physics import Scene, load_scene
 from squishy_env.physics.contacts import CONTACT_STAGES
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.integrators import INTEGRATORS
+from squishy_env.physics.scene import read_yaml
 from tests.physics import helpers as H
 
 TRIANGLE = [(0.0, 0.0), (1.0, 0.0), (0.0, 1.0)]
@@ -704,3 +705,75 @@ def test_bodies_that_start_touching_are_accepted():
 @pytest.mark.parametrize("name", ["default", "boxes", "balloons"])
 def test_every_bundled_scene_loads(name):
     assert load_scene(name).bodies
+
+
+# --- YAML files: repeated keys, deep nesting, long integers ------------------------------------
+
+BODY = "{builder: rectangle, center: [0, 0]}"
+
+
+@pytest.mark.parametrize(
+    ("text", "pattern"),
+    [
+        (
+            f"dt: 0.01\nsubsteps: 4\ndt: 0.02\nbodies: [{BODY}]\n",
+            r"line 3: key 'dt' repeated \(first on line 1\)",
+        ),
+        (
+            "bodies:\n  - {builder: rectangle, center: [0, 0], mass: 1, mass: 5}\n",
+            r"line 2: bodies\[0\]: key 'mass' repeated \(first on line 2\)",
+        ),
+        (
+            f"arena:\n  width: 10\n  height: 7\n  width: 12\nbodies: [{BODY}]\n",
+            r"line 4: arena: key 'width' repeated \(first on line 2\)",
+        ),
+        (
+            "bodies: [{builder: polygon, vertices: " + "[" * 10_000 + "]" * 10_000 + "}]\n",
+            r"line 1: bodies\[0\]\.vertices(\[0\])+: nested more than 32 levels deep",
+        ),
+        (
+            f"bodies: [{BODY}]\ngravity: [0, 1{'0' * 5000}]\n",
+            r"line 2: an integer of 5001 digits",
+        ),
+    ],
+    ids=["top-level key", "key of a body", "key of the arena", "nested 10000 deep", "long integer"],
+)
+def test_a_yaml_file_with_a_repeated_key_or_too_deep_is_refused_with_the_line(
+    tmp_path, text, pattern
+):
+    path = tmp_path / "scene.yaml"
+    path.write_text(text)
+    with pytest.raises(ValueError, match="^" + re.escape(str(path)) + ": " + pattern):
+        load_scene(path)
+
+
+def test_a_yaml_file_with_a_400_digit_mass_names_the_key(tmp_path):
+    path = tmp_path / "scene.yaml"
+    path.write_text(f"bodies: [{{builder: rectangle, center: [0, 0], mass: 1{'0' * 400}}}]\n")
+    with pytest.raises(
+        ValueError, match=r"^bodies\[0\]\.mass: must be <= 1e\+09, got 1\.000e\+400"
+    ):
+        load_scene(path)
+
+
+def test_read_yaml_keeps_merge_keys_and_reads_any_document(tmp_path):
+    path = tmp_path / "config.yaml"
+    path.write_text(
+        "base: &base {lr: 0.001, steps: 10}\nrun: {<<: *base, steps: 20}\nlist: [1, 2]\n"
+    )
+    assert read_yaml(path) == {
+        "base": {"lr": 0.001, "steps": 10},
+        "run": {"lr": 0.001, "steps": 20},
+        "list": [1, 2],
+    }
+
+
+def test_read_yaml_refuses_what_is_not_a_yaml_text_file(tmp_path):
+    with pytest.raises(ValueError, match="does not exist"):
+        read_yaml(tmp_path / "nowhere.yaml")
+    with pytest.raises(ValueError, match="does not exist"):
+        read_yaml(tmp_path)
+    binary = tmp_path / "binary.yaml"
+    binary.write_bytes(b"\xff\xfe\x00bodies")
+    with pytest.raises(ValueError, match=r"binary\.yaml: cannot be read as UTF-8 text"):
+        read_yaml(binary)
