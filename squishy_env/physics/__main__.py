@@ -2,26 +2,40 @@
 
 SCENE is a YAML path or the name of a bundled scene (``default``). Prints a short
 summary; with ``--out run.npz`` saves the trajectory and the scene's body layout.
-A bad scene gets a one-line error naming the key, and exit status 2.
+A bad scene or argument gets a one-line error naming it, and exit status 2, before
+anything is simulated.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
+import os
 import sys
 import time
 from pathlib import Path
+from typing import NoReturn
 
 import numpy as np
 
-from squishy_env.physics.scene import load_scene
+from squishy_env.physics.scene import Scene, load_scene
 from squishy_env.physics.world import World
 
+MAX_WORLDS = 4096
+"""--worlds: at most this many."""
+MAX_WORLD_POINTS = 1 << 21
+"""--worlds times the scene's points: at most this many, about 1.5 GiB of state and work
+arrays (0.75 kB a point in the largest scene, 4 kB in the default one)."""
+MAX_STEPS = 1_000_000
+"""A run's steps, --seconds / dt: 4.6 hours of the bundled scenes' 1/60 s steps."""
+MAX_TRAJECTORY_BYTES = 1 << 30
+"""--out keeps every step's positions and velocities in memory until it saves them:
+at most 1 GiB of them."""
 
-def run(world: World, seconds: float, record: bool) -> tuple[dict, float]:
-    """Step `world` from its initial state for `seconds`; returns (trajectory, wall s)."""
+
+def run(world: World, steps: int, record: bool) -> tuple[dict, float]:
+    """Step `world` from its initial state `steps` times; returns (trajectory, wall s)."""
     state = world.initial_state()
-    steps = round(seconds / world.dt)
     times = [0.0]
     positions, velocities = [state.positions.copy()], [state.velocities.copy()]
     world.step(state.copy())  # compile (or load from numba's cache) before timing
@@ -86,24 +100,84 @@ def save(path: Path, world: World, trajectory: dict) -> None:
     )
 
 
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> NoReturn:
+        """A bad command line is one line too (argparse would print its usage first)."""
+        print(f"error: {message}", file=sys.stderr)
+        sys.exit(2)
+
+
+def check_out(path: Path) -> None:
+    """Refuse an --out that `save` could not write, before simulating."""
+    if path.suffix != ".npz":
+        raise ValueError(f"--out: must name an .npz file, got {str(path)!r}")
+    folder = path.parent
+    if not folder.exists():
+        raise ValueError(f"--out: folder {str(folder)!r} does not exist")
+    if not folder.is_dir():
+        raise ValueError(f"--out: {str(folder)!r} is not a folder")
+    if path.is_dir():
+        raise ValueError(f"--out: {str(path)!r} is a folder")
+    if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        raise ValueError(f"--out: {str(path)!r} is not writable")
+
+
+def check_run(scene: Scene, seconds: float, worlds: int, record: bool) -> int:
+    """The steps `seconds` take in `scene`; refused beyond MAX_STEPS, or if `worlds`
+    worlds take more than MAX_WORLD_POINTS or recording them more than
+    MAX_TRAJECTORY_BYTES."""
+    if worlds * scene.num_points > MAX_WORLD_POINTS:
+        raise ValueError(
+            f"--worlds: {worlds} worlds of {scene.num_points} points are "
+            f"{worlds * scene.num_points:,} points; at most {MAX_WORLD_POINTS:,}"
+        )
+    if not math.isfinite(seconds) or seconds <= 0:
+        raise ValueError(f"--seconds: must be finite and > 0, got {seconds}")
+    if seconds / scene.dt > MAX_STEPS:
+        raise ValueError(
+            f"--seconds: {seconds:g} s is more than {MAX_STEPS:,} steps of {scene.dt:.4g} s, "
+            "the most a run takes"
+        )
+    steps = round(seconds / scene.dt)
+    if steps < 1:
+        raise ValueError(f"--seconds: {seconds:g} s is less than one step ({scene.dt:.4g} s)")
+    size = (steps + 1) * worlds * scene.num_points * 2 * 2 * 8  # positions and velocities
+    if record and size > MAX_TRAJECTORY_BYTES:
+        raise ValueError(
+            f"--out: the trajectory would take {size / 2**30:,.1f} GiB of memory; at most "
+            f"{MAX_TRAJECTORY_BYTES / 2**30:g} GiB (fewer --seconds or --worlds)"
+        )
+    return steps
+
+
 def main(argv: list[str] | None = None) -> int:
-    parser = argparse.ArgumentParser(prog="python -m squishy_env.physics", description=__doc__)
+    parser = _Parser(prog="python -m squishy_env.physics", description=__doc__)
     parser.add_argument("scene", help="scene YAML path, or a bundled scene name such as 'default'")
     parser.add_argument("--seconds", type=float, default=5.0, help="simulated time, s")
-    parser.add_argument("--worlds", type=int, default=1, help="number of worlds in the batch")
+    parser.add_argument(
+        "--worlds", type=int, default=1, help=f"number of worlds in the batch (1 to {MAX_WORLDS})"
+    )
     parser.add_argument("--out", type=Path, help="save the trajectory to this .npz file")
     args = parser.parse_args(argv)
     try:
-        if args.seconds <= 0:
-            raise ValueError(f"--seconds must be > 0, got {args.seconds}")
-        world = load_scene(args.scene).build(args.worlds)
+        if not 1 <= args.worlds <= MAX_WORLDS:
+            raise ValueError(f"--worlds: must be in [1, {MAX_WORLDS}], got {args.worlds}")
+        if args.out is not None:
+            check_out(args.out)
+        scene = load_scene(args.scene)
+        steps = check_run(scene, args.seconds, args.worlds, record=args.out is not None)
+        world = scene.build(args.worlds)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    trajectory, wall = run(world, args.seconds, record=args.out is not None)
+    trajectory, wall = run(world, steps, record=args.out is not None)
     print(summary(world, trajectory, wall))
     if args.out is not None:
-        save(args.out, world, trajectory)
+        try:
+            save(args.out, world, trajectory)
+        except OSError as error:  # checked before, but the disk can fill up meanwhile
+            print(f"error: --out: {error}", file=sys.stderr)
+            return 2
         print(f"trajectory saved to {args.out}")
     return 0
 

@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 
 from squishy_env.physics import load_scene
+from squishy_env.physics.__main__ import main
 from squishy_env.physics.scene import bundled_scene_path
 from tests.physics import helpers as H
 
@@ -119,6 +120,7 @@ def test_cli_bad_scene_exits_2_with_a_one_line_message(tmp_path, text, key):
         ("missing.yaml",),
         ("default", "--seconds", "0"),
         ("default", "--seconds", "-1"),
+        ("default", "--worlds", "2.5"),
     ],
 )
 def test_cli_other_bad_arguments_exit_2_without_a_traceback(tmp_path, args):
@@ -126,6 +128,109 @@ def test_cli_other_bad_arguments_exit_2_without_a_traceback(tmp_path, args):
     assert result.returncode == 2
     assert len(result.stderr.strip().splitlines()) == 1
     assert "Traceback" not in result.stderr
+
+
+ARENA = "gravity: [0, -9.81]\narena: {width: 10, height: 7.5}\n"
+BLOB = "builder: ring_blob, center: [5, 3]"
+
+
+@pytest.mark.parametrize(
+    ("text", "key"),
+    [
+        (f"substeps: 1000000000\nbodies: [{{{BLOB}}}]\n", "substeps: must be <= 4096"),
+        (f"dt: 1.0e-300\nbodies: [{{{BLOB}}}]\n", "dt: must be >= 8e-06 s"),
+        (f"bodies: [{{{BLOB}, points: 1000000}}]\n", "bodies[0].points: must be <= 127"),
+        (f"bodies: [{{{BLOB}, mass: 1{'0' * 400}}}]\n", "bodies[0].mass: must be <= 1e+09"),
+        (f"bodies: [{{{BLOB}, radius: 1.0e+300}}]\n", "bodies[0].radius: must be <= 1e+06"),
+        (
+            "bodies: [{builder: polygon, vertices: " + "[" * 100_000 + "]" * 100_000 + "}]\n",
+            "bodies[0].vertices[0][0]",
+        ),
+        (
+            "bodies: [{name: blob, builder: ring_blob, center: [5, 0.33], radius: 1.0}]\n",
+            "bodies[0]: 'blob' starts inside static 'floor'",
+        ),
+        (
+            f"bodies: [{{name: a, {BLOB}}}, {{name: b, {BLOB}}}]\n",
+            "bodies[1]: 'b' starts inside body 'a'",
+        ),
+        (f"bodies:\n  - {{{BLOB}, mass: 1, mass: 5}}\n", "line 4: bodies[0]: key 'mass' repeated"),
+    ],
+    ids=[
+        "a billion substeps",
+        "dt of 1e-300 s",
+        "a million points",
+        "400-digit mass",
+        "radius of 1e300 m",
+        "nested 100000 deep",
+        "half inside the floor",
+        "same centre",
+        "repeated key",
+    ],
+)
+def test_the_runner_refuses_a_bad_scene_before_simulating(tmp_path, capsys, text, key):
+    path = tmp_path / "probe.yaml"
+    path.write_text(ARENA + text)
+    assert main([str(path), "--seconds", "1"]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""  # nothing simulated
+    assert err.count("\n") == 1 and err.startswith("error: ") and key in err, err
+
+
+BAD_ARGUMENTS = [
+    (["--seconds", "nan"], "--seconds: must be finite and > 0, got nan"),
+    (["--seconds", "inf"], "--seconds: must be finite and > 0, got inf"),
+    (["--seconds", "1e308"], "--seconds: 1e+308 s is more than 1,000,000 steps"),
+    (["--seconds", "0.001"], "--seconds: 0.001 s is less than one step"),
+    (["--worlds", "0"], "--worlds: must be in [1, 4096], got 0"),
+    (["--worlds", "1000000"], "--worlds: must be in [1, 4096], got 1000000"),
+    (["--worlds", "2.5"], "argument --worlds: invalid int value: '2.5'"),
+    (["--out", "{tmp}/missing/run.npz"], "--out: folder '{tmp}/missing' does not exist"),
+    (["--out", "{tmp}/file.txt/run.npz"], "--out: '{tmp}/file.txt' is not a folder"),
+    (["--out", "{tmp}/run"], "--out: must name an .npz file, got '{tmp}/run'"),
+    (["--out", "{tmp}/folder.npz"], "--out: '{tmp}/folder.npz' is a folder"),
+    (
+        ["--seconds", "3600", "--worlds", "4096", "--out", "{tmp}/run.npz"],
+        "--out: the trajectory would take 659.2 GiB of memory; at most 1 GiB",
+    ),
+]
+
+
+@pytest.mark.parametrize(
+    ("args", "message"), BAD_ARGUMENTS, ids=[" ".join(args) for args, _ in BAD_ARGUMENTS]
+)
+def test_the_runner_refuses_bad_arguments_before_simulating(tmp_path, capsys, args, message):
+    (tmp_path / "file.txt").write_text("")
+    (tmp_path / "folder.npz").mkdir()
+    args = [a.replace("{tmp}", str(tmp_path)) for a in args]
+    try:
+        code = main(["default", "--seconds", "1", *args])
+    except SystemExit as exit:  # argparse's own errors
+        code = exit.code
+    assert code == 2
+    out, err = capsys.readouterr()
+    assert out == ""  # nothing simulated
+    assert err.startswith("error: " + message.replace("{tmp}", str(tmp_path))), err
+    assert err.count("\n") == 1, err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["file.txt", "folder.npz"]
+
+
+def test_the_runner_refuses_more_worlds_than_memory_allows(tmp_path, capsys):
+    pinned = list(range(128))  # nothing to solve for in the stable-substep check: quick
+    blobs = ", ".join(
+        f"{{name: b{i}, {BLOB.replace('[5, 3]', f'[{2.5 * i}, 3]')}, radius: 1, points: 127, "
+        f"pinned: {pinned}}}"
+        for i in range(5)
+    )
+    path = tmp_path / "five.yaml"
+    path.write_text(f"gravity: [0, 0]\nbodies: [{blobs}]\n")
+    assert main([str(path), "--worlds", "4096"]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert (
+        err
+        == "error: --worlds: 4096 worlds of 640 points are 2,621,440 points; at most 2,097,152\n"
+    )
 
 
 def test_bundled_scene_path_points_at_the_shipped_default():
