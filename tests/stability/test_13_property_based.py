@@ -18,7 +18,8 @@ frictionless one in the arena used to turn non-finite; since every integrator cu
 substep into pieces it stays finite under each (the test below). Drawing undamped bodies
 for the other integrators only moved the derandomized examples onto a known limitation
 (an e = 1 blob under RK4 just over the bound). A drawn scene the build refuses (forward
-Euler on undamped forces: unstable at every step) is not a valid scene and is rejected.
+Euler on undamped forces: unstable at every step; a turned box reaching into the floor)
+is not a valid scene and is rejected.
 The examples are derandomized, so the default run is the same every time. Random (not
 derandomized) runs of 150 examples find more, listed in docs/stability.md: nearly
 elastic (e ~ 0.95), lightly damped stiff boxes whose energy grows at impact beyond the
@@ -92,7 +93,7 @@ def _random_full_force(body, dt, substeps, integrator, seed):
     try:
         spec["effects"] = [*Scene(spec).effects, "control"]
     except ValueError as error:
-        assert "no substep count up to" in str(error), error
+        assert "no substep count up to" in str(error) or "starts inside" in str(error), error
         assume(False)
     run = Run(spec, check_inversion=False)  # full force may fold a soft body: allowed
     model = run.model
