@@ -145,20 +145,19 @@ def drop_scene(base: Scene, config: TaskConfig) -> Scene:
                 f"'peg{MAX_PEGS - 1}'); rename it"
             )
     spec = copy.deepcopy(base.spec)
-    width = base.arena_size[0]
     statics = list(spec.get("statics", []))
+    # Reference placements right of every static collider, where no body starts (a scene
+    # may not start a body inside a collider); reset moves each world's pad and pegs to
+    # their random spots.
+    right = max(float(s["loop"][:, 0].max()) for s in base.statics)
     statics.append(
         {
             "name": "pad",
-            "box": {"center": [width / 2, PAD_HEIGHT / 2], "size": [PAD_WIDTH, PAD_HEIGHT]},
+            "box": {"center": [right + PAD_WIDTH, PAD_HEIGHT / 2], "size": [PAD_WIDTH, PAD_HEIGHT]},
             "restitution": 0.0,
             "friction": 1.0,
         }
     )
-    # Reference placement in a row right of every static collider, where no body starts
-    # (a scene may not start a body inside a collider); reset moves each world's pegs to
-    # random spots.
-    right = max(float(s["loop"][:, 0].max()) for s in base.statics)
     for k in range(config.num_pegs):
         x = right + PEG_SIZE * (2 * k + 1)
         box = {"center": [x, 3.0], "size": [PEG_SIZE, PEG_SIZE], "angle": np.pi / 4}

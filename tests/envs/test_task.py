@@ -416,3 +416,17 @@ def test_a_scene_with_no_room_to_spawn_is_refused():
     DropTask(1, TaskConfig(scene=in_the_pegs_way))  # no pegs, so no problem
     with pytest.raises(ValueError, match=r"pegs go at heights 1\.8 to 4\.2 m"):
         DropTask(1, TaskConfig(scene=in_the_pegs_way, num_pegs=1))
+
+
+def test_a_body_resting_where_the_pad_and_pegs_could_go_is_accepted():
+    # The task adds its pad and pegs to the user's scene at reference spots clear of every
+    # static collider (reset moves them), so a body resting on the floor mid-arena, or at
+    # a peg's height, is not refused as starting inside one of them.
+    scene = load_scene("default").spec
+    resting = {"name": "crate", "builder": "rectangle", "center": [5.0, 0.3 + 1e-3],
+               "size": [0.6, 0.6]}  # fmt: skip
+    floating = {"name": "shelf", "builder": "rectangle", "center": [2.0, 3.0],
+                "size": [0.6, 0.2]}  # fmt: skip
+    task = DropTask(1, TaskConfig(scene={**scene, "bodies": [*scene["bodies"], resting,
+                                                              floating]}, num_pegs=8))  # fmt: skip
+    assert task.world.layout.body_names[1:] == ("crate", "shelf")
