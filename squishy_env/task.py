@@ -145,21 +145,20 @@ def drop_scene(base: Scene, config: TaskConfig) -> Scene:
                 f"'peg{MAX_PEGS - 1}'); rename it"
             )
     spec = copy.deepcopy(base.spec)
+    width = base.arena_size[0]
     statics = list(spec.get("statics", []))
-    # Reference placements right of every static collider, where no body starts (a scene
-    # may not start a body inside a collider); reset moves each world's pad and pegs to
-    # their random spots.
-    right = max(float(s["loop"][:, 0].max()) for s in base.statics)
+    # Reference spots: reset places each world's pad and pegs (so the scene does not check
+    # them for overlap with the user's bodies and statics).
     statics.append(
         {
             "name": "pad",
-            "box": {"center": [right + PAD_WIDTH, PAD_HEIGHT / 2], "size": [PAD_WIDTH, PAD_HEIGHT]},
+            "box": {"center": [width / 2, PAD_HEIGHT / 2], "size": [PAD_WIDTH, PAD_HEIGHT]},
             "restitution": 0.0,
             "friction": 1.0,
         }
     )
     for k in range(config.num_pegs):
-        x = right + PEG_SIZE * (2 * k + 1)
+        x = width * (k + 1) / (config.num_pegs + 1)
         box = {"center": [x, 3.0], "size": [PEG_SIZE, PEG_SIZE], "angle": np.pi / 4}
         statics.append({"name": f"peg{k}", "box": box})
     spec["statics"] = statics
@@ -167,7 +166,7 @@ def drop_scene(base: Scene, config: TaskConfig) -> Scene:
     spec["effects"] = [*effects, "control"] if "control" not in effects else effects
     if "static_contacts" not in spec["effects"]:
         spec["effects"].append("static_contacts")
-    return Scene(spec)
+    return Scene(spec, placed_statics=RESERVED_STATIC_NAMES)
 
 
 def clear_spawn_intervals(

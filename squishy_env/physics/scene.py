@@ -12,7 +12,7 @@ from __future__ import annotations
 
 import math
 import reprlib
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from decimal import Decimal
 from importlib import resources
 from pathlib import Path
@@ -440,11 +440,17 @@ def arena_statics(spec: Mapping) -> tuple[tuple[float, float], list[dict]]:
 
 
 class Scene:
-    """A validated scene. Build worlds from it with `build(num_worlds)`."""
+    """A validated scene. Build worlds from it with `build(num_worlds)`.
 
-    def __init__(self, spec: Mapping[str, Any]) -> None:
+    `placed_statics` names static colliders that their user places in each world before
+    it steps (`World.place_static`, as SquishyDrop does its pad and pegs): where the spec
+    puts them is only a reference for their shape, so they are not checked for overlap.
+    """
+
+    def __init__(self, spec: Mapping[str, Any], placed_statics: Collection[str] = ()) -> None:
         _check_keys("scene", spec, _SCENE_KEYS)
         self.spec = dict(spec)
+        self.placed_statics = frozenset(placed_statics)
         self.requested_substeps = _integer(
             "substeps", spec.get("substeps", 8), low=1, high=MAX_SUBSTEPS
         )
@@ -523,8 +529,9 @@ class Scene:
         a static collider or another body (touching is fine)."""
         outlines = [b["shape"].points[b["shape"].outline] for b in self.bodies]
         loops = [s["loop"] for s in self.statics] + outlines
-        pairs = _overlapping_pairs(loops)
         statics = len(self.statics)
+        placed = {i for i, s in enumerate(self.statics) if s["name"] in self.placed_statics}
+        pairs = [pair for pair in _overlapping_pairs(loops) if not placed & set(pair)]
         # Report overlapping statics first: they are the scene's frame.
         for i, j in sorted(pairs, key=lambda pair: pair[1] >= statics):
             if j < statics:

@@ -777,3 +777,15 @@ def test_read_yaml_refuses_what_is_not_a_yaml_text_file(tmp_path):
     binary.write_bytes(b"\xff\xfe\x00bodies")
     with pytest.raises(ValueError, match=r"binary\.yaml: cannot be read as UTF-8 text"):
         read_yaml(binary)
+
+
+def test_a_static_its_user_places_is_not_checked_for_overlap():
+    # A static the user moves into place in each world before stepping (World.place_static,
+    # as SquishyDrop does its pad) is only a reference shape where the spec puts it.
+    spec = {
+        "bodies": [{"name": "crate", "builder": "rectangle", "center": [0.0, 0.0]}],
+        "statics": [{"name": "pad", "box": {"center": [0.0, 0.0], "size": [1.0, 0.1]}}],
+    }
+    with pytest.raises(ValueError, match="'crate' starts inside static 'pad'"):
+        Scene(spec)
+    assert Scene(spec, placed_statics=["pad"]).placed_statics == {"pad"}
