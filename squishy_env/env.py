@@ -9,7 +9,7 @@ import numpy as np
 from gymnasium import spaces
 from gymnasium.error import ResetNeeded
 
-from squishy_env.render import FrameView, SceneView
+from squishy_env.render import FrameView, SceneView, body_views
 from squishy_env.task import DropTask, TaskConfig
 
 RENDER_MODES = ["human", "rgb_array"]
@@ -45,13 +45,14 @@ def action_space(task: DropTask) -> spaces.Box:
 
 
 def scene_view(task: DropTask) -> SceneView:
-    """What the renderer needs to know once: arena, outline and springs of the squishy."""
-    model, offset = task.world.model, task.points.start
-    start, stop = model.body_outline_ranges[0]
+    """What the renderer needs to know once: the arena, every body's outline and
+    springs, and that the first body is the squishy."""
+    width, height = float(task.arena[0]), float(task.arena[1])
     return SceneView(
-        arena=(float(task.arena[0]), float(task.arena[1])),
-        outline=model.outline_points[start:stop] - offset,
-        springs=task.spring_points - offset,
+        bounds=(0.0, 0.0, width, height),
+        bodies=body_views(task.world.model),
+        squishy=0,
+        floor=0.0,
     )
 
 
@@ -59,7 +60,7 @@ def frame_view(task: DropTask, world: int) -> FrameView:
     """A copy of what world `world` looks like now."""
     num_statics = task.world.model.static_ranges.shape[0]
     return FrameView(
-        positions=task.state.positions[world, task.points].copy(),
+        positions=task.state.positions[world].copy(),
         statics=tuple(task.world.static_polygon(world, c).copy() for c in range(num_statics)),
         static_names=task.world.layout.static_names,
         force=task.action_forces()[world],

@@ -1,9 +1,10 @@
-"""Drawing one world of the softbody env with pygame: a window or ``rgb_array`` frames.
+"""Drawing one world of a softbody scene with pygame: a window or ``rgb_array`` frames.
 
 The renderer only reads state. `SceneView` carries what stays fixed for an episode
-(the arena size, the squishy's outline loop and spring pairs) and `FrameView` one
-world at one instant (point positions, static colliders, the action's force). World
-units are metres with y up; pixels have x right and y down.
+(the box of the world shown, every body's outline loop and spring pairs, which body
+is the env's squishy) and `FrameView` one world at one instant (point positions,
+static colliders, the action's force). World units are metres with y up; pixels have
+x right and y down.
 
 pygame is imported only when a `Renderer` is built, so importing this module works
 without pygame installed (install the ``render`` extra to draw).
@@ -11,9 +12,11 @@ without pygame installed (install the ``render`` extra to draw).
 
 from __future__ import annotations
 
+import itertools
 import os
 import sys
 from dataclasses import dataclass
+from types import ModuleType
 from typing import TYPE_CHECKING
 
 import numpy as np
@@ -21,10 +24,13 @@ import numpy as np
 if TYPE_CHECKING:  # pragma: no cover - typing only, never imported at runtime
     import pygame
 
+    from squishy_env.physics.model import Model
+
 RENDER_MODES = ("human", "rgb_array")
 
-MARGIN = 0.25
-"""m: room kept around the arena box so the floor, ceiling and walls show as bands."""
+MARGIN = 0.025
+"""Room kept around the box a scene shows, as a fraction of its longer side, so the
+floor, ceiling and walls show as bands (0.25 m for the 10 m x 7.5 m arena)."""
 ARROW_METRES = 1.0
 """m of arrow per unit of force on an axis (a full force (1, 0) draws a 1 m arrow)."""
 MIN_FORCE = 1e-3
@@ -48,6 +54,18 @@ PEG: Color = (104, 96, 200)
 PEG_EDGE: Color = (168, 162, 240)
 BODY: Color = (255, 146, 136)
 BODY_STRAINED: Color = (228, 44, 52)
+OTHER_BODIES: tuple[Color, ...] = (
+    (112, 156, 212),  # steel blue
+    (232, 186, 92),  # sand
+    (128, 184, 126),  # sage
+    (150, 166, 184),  # grey blue
+    (210, 154, 112),  # tan
+    (98, 184, 200),  # sky
+    (186, 186, 96),  # olive
+    (176, 152, 200),  # heather
+)
+"""Fill colours of the bodies other than the squishy, in turn: muted, and apart from the
+squishy's coral and reds, the pad's teal and the pegs' violet."""
 SHADOW: Color = (30, 40, 60)
 ARROW: Color = (34, 48, 84)
 
@@ -55,16 +73,32 @@ _ARENA_NAMES = frozenset({"floor", "ceiling", "left_wall", "right_wall"})
 
 
 @dataclass(frozen=True)
-class SceneView:
-    """What does not change during an episode."""
+class BodyView:
+    """How one body is joined: what its drawing connects."""
 
-    arena: tuple[float, float]
-    """(width, height) m of the arena box [0, w] x [0, h], y up."""
     outline: np.ndarray
-    """(k,) int: indices into `FrameView.positions` of the squishy's boundary loop,
+    """(k,) int: indices into `FrameView.positions` of its boundary loop,
     counter-clockwise."""
     springs: np.ndarray
     """(s, 2) int: index pairs into `FrameView.positions`."""
+    balloon: bool = False
+    """Held out by gas pressure: drawn as a balloon (a highlight and a knot)."""
+
+
+@dataclass(frozen=True)
+class SceneView:
+    """What does not change during an episode."""
+
+    bounds: tuple[float, float, float, float]
+    """(xmin, ymin, xmax, ymax) m of the world box the frame shows, y up: an arena's
+    [0, w] x [0, h]."""
+    bodies: tuple[BodyView, ...]
+    """Every body of the scene, drawn in this order, but the squishy last (on top)."""
+    squishy: int | None = None
+    """Index into `bodies` of the env's squishy, drawn in its strain colour with the
+    force arrow and a shadow; None: every body gets a colour of `OTHER_BODIES`."""
+    floor: float | None = None
+    """m: height of the ground the squishy's shadow falls on; None: no shadow."""
 
 
 @dataclass(frozen=True)
@@ -72,14 +106,14 @@ class FrameView:
     """One world at one instant."""
 
     positions: np.ndarray
-    """(n, 2) float m: the squishy's points."""
+    """(n, 2) float m: every point of the world."""
     statics: tuple[np.ndarray, ...]
     """Static collider polygons of this world, each (k, 2) m, counter-clockwise."""
     static_names: tuple[str, ...]
     """Same order as `statics`: "floor", "ceiling", "left_wall", "right_wall", "pad",
     "peg0", ..."""
-    force: np.ndarray
-    """(2,) the current action's net force, each component in [-1, 1]
+    force: np.ndarray | tuple[float, float] = (0.0, 0.0)
+    """(2,) the current action's net force on the squishy, each component in [-1, 1]
     (full force = 1 per axis)."""
     strain: float = 0.0
     """The squishy's peak relative spring stretch (non-dimensional, >= 0); tints the body."""
@@ -121,12 +155,90 @@ def polygon_centroid(loop: np.ndarray) -> np.ndarray:
     return np.array([((x + xn) * cross).sum(), ((y + yn) * cross).sum()]) / (6.0 * area)
 
 
+def body_views(model: Model) -> tuple[BodyView, ...]:
+    """Every body of a physics `Model`, in its order: its outline loop, the springs
+    whose first point is its, and whether gas pressure holds it out."""
+    first = model.spring_points[:, 0]
+    views = []
+    for body, ((start, stop), (loop_start, loop_stop)) in enumerate(
+        zip(model.body_point_ranges, model.body_outline_ranges, strict=True)
+    ):
+        own = (first >= start) & (first < stop)
+        views.append(
+            BodyView(
+                outline=model.outline_points[loop_start:loop_stop].copy(),
+                springs=model.spring_points[own].copy(),
+                balloon=bool(model.body_gas_constants[body] > 0),
+            )
+        )
+    return tuple(views)
+
+
+def fitted_bounds(points: np.ndarray) -> tuple[float, float, float, float]:
+    """The box (xmin, ymin, xmax, ymax) m around the finite rows of `points` (n, 2) m,
+    each side at least a tenth of the longer one (a flat scene still gets a height);
+    `ValueError` if they span no box."""
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 2)
+    finite = points[np.isfinite(points).all(axis=1)]
+    if len(finite) == 0:
+        raise ValueError("no finite point to fit a view to")
+    low, high = finite.min(axis=0), finite.max(axis=0)
+    half = 0.5 * np.maximum(high - low, 0.1 * (high - low).max())
+    if not (half > 0).all():
+        raise ValueError(f"the points span no box: all at {low.tolist()}")
+    centre = 0.5 * (low + high)
+    return (*(centre - half).tolist(), *(centre + half).tolist())
+
+
+@dataclass(frozen=True)
+class _Body:
+    """A `BodyView` as the renderer draws it."""
+
+    outline: np.ndarray
+    """(k,) int64 point indices."""
+    springs: np.ndarray
+    """(s, 2) int64 point indices."""
+    interior: np.ndarray
+    """Points joined by springs but not on the outline (e.g. a hub), drawn as rings."""
+    points: np.ndarray
+    """Every point the drawing reads: it is drawn only if all are finite."""
+    balloon: bool
+    fill: Color
+    """Its fill colour (the squishy's is its strain colour instead)."""
+
+
+def _body(view: BodyView, fill: Color) -> _Body:
+    outline = np.asarray(view.outline, dtype=np.int64).reshape(-1).copy()
+    springs = np.asarray(view.springs, dtype=np.int64).reshape(-1, 2).copy()
+    return _Body(
+        outline=outline,
+        springs=springs,
+        interior=np.setdiff1d(np.unique(springs), outline),
+        points=np.union1d(outline, springs.reshape(-1)),
+        balloon=bool(view.balloon),
+        fill=fill,
+    )
+
+
+def import_pygame() -> ModuleType:
+    """pygame, or an `ImportError` naming the extra that installs it."""
+    os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
+    try:
+        import pygame
+    except ImportError as error:
+        raise ImportError(f"drawing needs pygame-ce ({_INSTALL_RENDER}): {error}") from error
+    return pygame
+
+
+_INSTALL_RENDER = "the render extra: pip install 'squishy_env[render]'"
+
+
 class Renderer:
     """Draws `FrameView`s of one scene, off-screen (``"rgb_array"``) or in a window
     (``"human"``).
 
-    The arena box plus a `MARGIN` on every side is fitted into the frame with one
-    uniform scale (75 px/m for the 10 m x 7.5 m arena in 800 x 600 px) and centred;
+    The scene's `bounds` plus a `MARGIN` on every side is fitted into the frame with
+    one uniform scale (75 px/m for the 10 m x 7.5 m arena in 800 x 600 px) and centred;
     colliders beyond that are clipped by the frame edge.
     """
 
@@ -141,31 +253,56 @@ class Renderer:
         width, height = int(size[0]), int(size[1])
         if width <= 0 or height <= 0:
             raise ValueError(f"size must be positive (width, height) px, got {size!r}")
-        arena_w, arena_h = float(scene.arena[0]), float(scene.arena[1])
-        if not (arena_w > 0 and arena_h > 0):
-            raise ValueError(f"scene.arena must be a positive (width, height) m, got {scene.arena}")
+        bounds = np.asarray(scene.bounds, dtype=np.float64)
+        if not (
+            bounds.shape == (4,)
+            and np.isfinite(bounds).all()
+            and bounds[2] > bounds[0]
+            and bounds[3] > bounds[1]
+        ):
+            raise ValueError(
+                "scene.bounds must be a finite (xmin, ymin, xmax, ymax) m with xmax > xmin "
+                f"and ymax > ymin, got {scene.bounds}"
+            )
+        if scene.squishy is not None and not 0 <= scene.squishy < len(scene.bodies):
+            raise ValueError(
+                f"scene.squishy must index one of its {len(scene.bodies)} bodies, "
+                f"got {scene.squishy}"
+            )
 
         self.scene = scene
         self.mode = mode
         self.fps = int(fps)
         self.size = (width, height)
-        self.scale = min(width / (arena_w + 2 * MARGIN), height / (arena_h + 2 * MARGIN))
+        self._low, self._high = bounds[:2], bounds[2:]
+        view_w, view_h = self._high - self._low
+        margin = MARGIN * max(view_w, view_h)
+        self.scale = min(width / (view_w + 2 * margin), height / (view_h + 2 * margin))
         """px per m."""
         self._origin = np.array(
-            [0.5 * (width - arena_w * self.scale), 0.5 * (height + arena_h * self.scale)]
+            [
+                0.5 * (width - view_w * self.scale) - self._low[0] * self.scale,
+                0.5 * (height + view_h * self.scale) + self._low[1] * self.scale,
+            ]
         )
-        """Pixel coordinates of the world origin (the arena's bottom-left corner)."""
+        """Pixel coordinates of the world origin."""
 
-        self._outline = np.asarray(scene.outline, dtype=np.int64).reshape(-1).copy()
-        self._springs = np.asarray(scene.springs, dtype=np.int64).reshape(-1, 2).copy()
-        self._interior = np.setdiff1d(np.unique(self._springs), self._outline)
-        """Points that are joined by springs but are not on the outline (e.g. a hub)."""
+        others = itertools.cycle(OTHER_BODIES)
+        bodies = [
+            _body(view, BODY if b == scene.squishy else next(others))
+            for b, view in enumerate(scene.bodies)
+        ]
+        self._num_points = int(
+            max((b.points.max() + 1 for b in bodies if b.points.size), default=0)
+        )
+        """The fewest points a frame must have for every body's indices."""
+        self._squishy = bodies.pop(scene.squishy) if scene.squishy is not None else None
+        self._others = bodies
         self._closed = False
 
-        os.environ.setdefault("PYGAME_HIDE_SUPPORT_PROMPT", "1")
         if mode == "rgb_array" and not _has_display():
             os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-        import pygame
+        pygame = import_pygame()
 
         self._pg = pygame
         self._window: pygame.Surface | None = None
@@ -203,7 +340,8 @@ class Renderer:
     # --- cached layers -------------------------------------------------------------
 
     def _make_background(self) -> pygame.Surface:
-        """The sky gradient and a faint 1 m grid inside the arena (drawn once)."""
+        """The sky gradient and a faint grid inside the bounds, 1 m for an arena of up
+        to 50 m, a power of ten apart in general (drawn once)."""
         pg = self._pg
         width, height = self.size
         t = np.linspace(0.0, 1.0, height)[None, :, None]
@@ -211,13 +349,13 @@ class Renderer:
         column = (top + (bottom - top) * t).round().astype(np.uint8)
         surface = pg.Surface(self.size)
         pg.surfarray.blit_array(surface, np.ascontiguousarray(np.repeat(column, width, axis=0)))
-        arena_w, arena_h = float(self.scene.arena[0]), float(self.scene.arena[1])
-        (x0, y0), (x1, y1) = self.world_to_pixel(np.array([[0.0, 0.0], [arena_w, arena_h]]))
-        for gx in range(1, int(np.ceil(arena_w))):
-            x = round(x0 + gx * self.scale)
+        (x0, y0), (x1, y1) = self.world_to_pixel(np.array([self._low, self._high]))
+        step = 10.0 ** np.ceil(np.log10(max(self._high - self._low) / 50.0))
+        for k in range(int(np.floor(self._low[0] / step)) + 1, int(np.ceil(self._high[0] / step))):
+            x = round(self.world_to_pixel(np.array([k * step, 0.0]))[0])
             pg.draw.line(surface, GRID, (x, round(y1)), (x, round(y0)))
-        for gy in range(1, int(np.ceil(arena_h))):
-            y = round(y0 - gy * self.scale)
+        for k in range(int(np.floor(self._low[1] / step)) + 1, int(np.ceil(self._high[1] / step))):
+            y = round(self.world_to_pixel(np.array([0.0, k * step]))[1])
             pg.draw.line(surface, GRID, (round(x0), y), (round(x1), y))
         return surface
 
@@ -226,23 +364,33 @@ class Renderer:
     def render(self, frame: FrameView) -> np.ndarray | None:
         """Draw `frame`. ``"rgb_array"``: returns a C-contiguous uint8 array of shape
         (height, width, 3) px; ``"human"``: shows it in the window (paced to `fps`)
-        and returns None."""
+        and returns None. A body with a non-finite point is left out."""
         if self._closed:
             raise RuntimeError("render() called on a closed Renderer")
         pg = self._pg
         canvas = self._canvas
+        positions = np.asarray(frame.positions, dtype=np.float64).reshape(-1, 2)
+        if len(positions) < self._num_points:
+            raise ValueError(
+                f"frame.positions has {len(positions)} points; the scene's bodies index "
+                f"{self._num_points}"
+            )
         canvas.blit(self._background, (0, 0))
 
-        positions = np.asarray(frame.positions, dtype=np.float64).reshape(-1, 2)
-        loop = positions[self._outline] if len(self._outline) else positions[:0]
-        body_ok = len(loop) >= 3 and bool(np.isfinite(positions).all())
-        if body_ok:
-            self._draw_shadow(canvas, loop)
+        finite = np.isfinite(positions).all(axis=1)
+        squishy = self._squishy
+        if squishy is not None and not (len(squishy.outline) >= 3 and finite[squishy.points].all()):
+            squishy = None
+        if squishy is not None and self.scene.floor is not None:
+            self._draw_shadow(canvas, positions[squishy.outline])
         for name, polygon in zip(frame.static_names, frame.statics, strict=True):
             self._draw_static(canvas, name, np.asarray(polygon, dtype=np.float64))
-        if body_ok:
-            centroid = polygon_centroid(loop)
-            self._draw_body(canvas, positions, loop, frame.strain)
+        for body in self._others:
+            if len(body.outline) >= 3 and finite[body.points].all():
+                self._draw_body(canvas, positions, body, body.fill)
+        if squishy is not None:
+            self._draw_body(canvas, positions, squishy, body_colour(frame.strain))
+            centroid = polygon_centroid(positions[squishy.outline])
             self._draw_force(canvas, centroid, np.asarray(frame.force, dtype=np.float64))
 
         if self.mode == "human":
@@ -289,16 +437,17 @@ class Renderer:
             )
 
     def _draw_shadow(self, canvas: pygame.Surface, loop: np.ndarray) -> None:
-        """A soft ellipse on the floor under the body, fainter the higher it is."""
+        """A soft ellipse on the floor under the squishy, fainter the higher it is."""
         pg = self._pg
         low, high = loop.min(axis=0), loop.max(axis=0)
-        arena_h = float(self.scene.arena[1])
-        fade = 1.0 - min(max(low[1] / (0.6 * arena_h), 0.0), 1.0)
+        floor = float(self.scene.floor)
+        view_h = float(self._high[1] - self._low[1])
+        fade = 1.0 - min(max((low[1] - floor) / (0.6 * view_h), 0.0), 1.0)
         if fade <= 0.02:
             return
         half_w = 0.5 * (high[0] - low[0]) * (1.15 - 0.35 * fade) * self.scale
         half_h = max(3.0, 0.09 * self.scale)
-        cx = self.world_to_pixel(np.array([0.5 * (low[0] + high[0]), 0.0]))
+        cx = self.world_to_pixel(np.array([0.5 * (low[0] + high[0]), floor]))
         w, h = int(2 * half_w) + 2, int(2 * half_h) + 2
         if w <= 2 or w > 4 * self.size[0]:
             return
@@ -317,20 +466,21 @@ class Renderer:
         canvas.set_clip(None)
 
     def _draw_body(
-        self, canvas: pygame.Surface, positions: np.ndarray, loop: np.ndarray, strain: float
+        self, canvas: pygame.Surface, positions: np.ndarray, body: _Body, fill: Color
     ) -> None:
-        """The squishy: filled outline, springs in a lighter tone, dots on the points."""
+        """A body: filled outline, springs in a lighter tone, dots on the points; a
+        balloon also gets a highlight and a knot."""
         pg = self._pg
-        fill = body_colour(strain)
         line = _darker(fill, 0.35)
         spring = _lighter(fill, 0.35)
+        loop = positions[body.outline]
         outline = self._px(loop)
         pg.draw.polygon(canvas, fill, outline)
 
         # Springs, shortened a little at both ends so joints read as distinct nodes.
-        if len(self._springs):
+        if len(body.springs):
             pix = np.clip(self.world_to_pixel(positions), -_PIXEL_LIMIT, _PIXEL_LIMIT)
-            a, b = pix[self._springs[:, 0]], pix[self._springs[:, 1]]
+            a, b = pix[body.springs[:, 0]], pix[body.springs[:, 1]]
             d = b - a
             length = np.hypot(d[:, 0], d[:, 1])[:, None]
             gap = np.minimum(4.0, 0.3 * length) / np.maximum(length, 1e-9)
@@ -349,9 +499,29 @@ class Renderer:
         bead = _lighter(fill, 0.75)
         for at in outline:
             self._dot(canvas, bead, at, 2.2)
-        if len(self._interior):
-            for at in self._px(positions[self._interior]):
+        if len(body.interior):
+            for at in self._px(positions[body.interior]):
                 self._ring(canvas, line, at, 3.2)
+        if body.balloon:
+            self._draw_balloon_marks(canvas, loop, fill, line)
+
+    def _draw_balloon_marks(
+        self, canvas: pygame.Surface, loop: np.ndarray, fill: Color, line: Color
+    ) -> None:
+        """A glint up and to the left of the centre (light from the upper left, however
+        the balloon turns) and a knot under its lowest point."""
+        pg = self._pg
+        radius = 0.25 * float(np.ptp(loop, axis=0).sum()) * self.scale  # px
+        if not 4.0 <= radius <= self.size[0]:
+            return
+        centre = self.world_to_pixel(polygon_centroid(loop))
+        glint = pg.Rect(0, 0, round(0.42 * radius), round(0.26 * radius))
+        glint.center = (round(centre[0] - 0.38 * radius), round(centre[1] - 0.42 * radius))
+        pg.draw.ellipse(canvas, _lighter(fill, 0.7), glint)
+        x, y = self.world_to_pixel(loop[np.argmin(loop[:, 1])])
+        knot = max(3.0, 0.12 * radius)
+        pg.draw.polygon(canvas, line, [(x, y - 1.0), (x - knot, y + 1.4 * knot),
+                                       (x + knot, y + 1.4 * knot)])  # fmt: skip
 
     def _dot(
         self, canvas: pygame.Surface, colour: Color, at: tuple[float, float], r: float
@@ -425,4 +595,14 @@ def _has_display() -> bool:
     return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
 
 
-__all__ = ["FrameView", "Renderer", "SceneView", "body_colour", "polygon_centroid"]
+__all__ = [
+    "BodyView",
+    "FrameView",
+    "Renderer",
+    "SceneView",
+    "body_colour",
+    "body_views",
+    "fitted_bounds",
+    "import_pygame",
+    "polygon_centroid",
+]
