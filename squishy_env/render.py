@@ -1,4 +1,5 @@
-"""Drawing one world of a softbody scene with pygame: a window or ``rgb_array`` frames.
+"""Drawing one world of a softbody scene with pygame: a window, ``rgb_array`` frames or
+a GIF.
 
 The renderer only reads state. `SceneView` carries what stays fixed for an episode
 (the box of the world shown, every body's outline loop and spring pairs, which body
@@ -6,8 +7,9 @@ is the env's squishy) and `FrameView` one world at one instant (point positions,
 static colliders, the action's force). World units are metres with y up; pixels have
 x right and y down.
 
-pygame is imported only when a `Renderer` is built, so importing this module works
-without pygame installed (install the ``render`` extra to draw).
+pygame is imported only when a `Renderer` is built (Pillow only when a GIF is
+written), so importing this module works without them installed (install the
+``render`` extra to draw).
 """
 
 from __future__ import annotations
@@ -15,7 +17,9 @@ from __future__ import annotations
 import itertools
 import os
 import sys
+from collections.abc import Iterable
 from dataclasses import dataclass
+from pathlib import Path
 from types import ModuleType
 from typing import TYPE_CHECKING
 
@@ -228,6 +232,16 @@ def import_pygame() -> ModuleType:
     except ImportError as error:
         raise ImportError(f"drawing needs pygame-ce ({_INSTALL_RENDER}): {error}") from error
     return pygame
+
+
+def check_gif_support() -> None:
+    """`ImportError` naming what is missing if pygame-ce or Pillow (which writes the
+    GIF) is not installed."""
+    import_pygame()
+    try:
+        import PIL.Image  # noqa: F401
+    except ImportError as error:
+        raise ImportError(f"writing a GIF needs Pillow ({_INSTALL_RENDER}): {error}") from error
 
 
 _INSTALL_RENDER = "the render extra: pip install 'squishy_env[render]'"
@@ -588,6 +602,50 @@ class Renderer:
             self._clock = None
 
 
+GIF_SHORTEST_FRAME = 0.02
+"""s: the shortest frame a GIF plays as written. Its delays are whole hundredths of a
+second, and browsers play a delay under 2/100 s as 1/10 s."""
+
+
+def save_gif(
+    frames: Iterable[np.ndarray], path: str | Path, frame_seconds: float, scale: float = 0.5
+) -> int:
+    """Write `frames`, each (H, W, 3) uint8, to `path` as a looping GIF resized by
+    `scale`, showing each for `frame_seconds` s (at least `GIF_SHORTEST_FRAME`): the
+    delays are whole hundredths, rounded so frame k starts within 5 ms of
+    k * frame_seconds. Returns how many frames it wrote (Pillow stores a frame equal
+    to the one before as a longer delay of that one). Needs Pillow."""
+    if not frame_seconds >= GIF_SHORTEST_FRAME * (1 - 1e-9):  # k steps of dt = 0.02 / k
+        raise ValueError(
+            f"frame_seconds must be >= {GIF_SHORTEST_FRAME} s, the shortest GIF frame that "
+            f"plays as written, got {frame_seconds}"
+        )
+    from PIL import Image
+
+    images = []
+    for frame in frames:
+        image = Image.fromarray(frame)
+        if scale != 1.0:
+            size = (round(image.width * scale), round(image.height * scale))
+            image = image.resize(size, Image.Resampling.LANCZOS)
+        # 256 colours: with fewer, median cut spends them on the sky's gradient and
+        # merges the small bodies' colours (128 moved them by up to 47 per channel).
+        images.append(image.quantize(colors=256, method=Image.Quantize.MEDIANCUT))
+    if not images:
+        raise ValueError("no frames to write")
+    starts = np.round(np.arange(len(images) + 1) * frame_seconds * 100.0)  # 1/100 s
+    images[0].save(
+        path,
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=(np.diff(starts) * 10).astype(int).tolist(),  # ms, whole hundredths
+        loop=0,
+        optimize=True,
+    )
+    return len(images)
+
+
 def _has_display() -> bool:
     """True if a window system looks reachable (always on Windows and macOS)."""
     if not sys.platform.startswith("linux") and "bsd" not in sys.platform:
@@ -602,7 +660,9 @@ __all__ = [
     "SceneView",
     "body_colour",
     "body_views",
+    "check_gif_support",
     "fitted_bounds",
     "import_pygame",
     "polygon_centroid",
+    "save_gif",
 ]

@@ -1,9 +1,10 @@
 """Run any scene headless: ``python -m squishy_env.physics SCENE --seconds T``.
 
 SCENE is a YAML path or the name of a bundled scene (``default``). Prints a short
-summary; with ``--out run.npz`` saves the trajectory and the scene's body layout.
-A bad scene or argument gets a one-line error naming it, and exit status 2, before
-anything is simulated.
+summary; with ``--out run.npz`` saves the trajectory and the scene's body layout; with
+``--video run.gif`` draws world 0 (every body and static; needs the ``render`` extra,
+imported only then). A bad scene or argument gets a one-line error naming it, and exit
+status 2, before anything is simulated.
 """
 
 from __future__ import annotations
@@ -31,13 +32,25 @@ MAX_STEPS = 1_000_000
 MAX_TRAJECTORY_BYTES = 1 << 30
 """--out keeps every step's positions and velocities in memory until it saves them:
 at most 1 GiB of them."""
+MAX_VIDEO_FRAMES = 1800
+"""--video: at most this many frames (just under a minute at 30 fps). The GIF writer
+holds every frame until it has written them: 1,798 frames of the boxes scene peaked at
+495 MB resident (about 160 kB a frame) and took 58 s."""
+VIDEO_SIZE = (800, 600)
+"""px: --video draws frames this size (the env's) and writes them scaled by VIDEO_SCALE."""
+VIDEO_SCALE = 0.5
 
 
-def run(world: World, steps: int, record: bool) -> tuple[dict, float]:
-    """Step `world` from its initial state `steps` times; returns (trajectory, wall s)."""
+def run(
+    world: World, steps: int, record: bool, frame_stride: int = 0
+) -> tuple[dict, list[np.ndarray], float]:
+    """Step `world` from its initial state `steps` times; returns (trajectory, the
+    positions (P, 2) m of world 0 at every `frame_stride`-th step from step 0 (none if
+    0), wall s)."""
     state = world.initial_state()
     times = [0.0]
     positions, velocities = [state.positions.copy()], [state.velocities.copy()]
+    frames = [state.positions[0].copy()] if frame_stride else []
     world.step(state.copy())  # compile (or load from numba's cache) before timing
     start = time.perf_counter()
     for k in range(1, steps + 1):
@@ -46,6 +59,8 @@ def run(world: World, steps: int, record: bool) -> tuple[dict, float]:
             times.append(k * world.dt)
             positions.append(state.positions.copy())
             velocities.append(state.velocities.copy())
+        if frame_stride and k % frame_stride == 0:
+            frames.append(state.positions[0].copy())
     wall = time.perf_counter() - start
     if not record:
         times.append(steps * world.dt)
@@ -56,7 +71,7 @@ def run(world: World, steps: int, record: bool) -> tuple[dict, float]:
         "positions": np.stack(positions),
         "velocities": np.stack(velocities),
     }
-    return trajectory, wall
+    return trajectory, frames, wall
 
 
 def summary(world: World, trajectory: dict, wall: float) -> str:
@@ -100,6 +115,37 @@ def save(path: Path, world: World, trajectory: dict) -> None:
     )
 
 
+def write_video(
+    path: Path, world: World, scene: Scene, frames: list[np.ndarray], frame_seconds: float
+) -> int:
+    """Draw `frames` (world 0's positions (P, 2) m, `frame_seconds` s apart) with the
+    env's renderer to the GIF `path`: the arena, or without one a view fitted to the
+    statics and every frame's points; returns the frame count."""
+    from squishy_env.render import (
+        FrameView,
+        Renderer,
+        SceneView,
+        body_views,
+        fitted_bounds,
+        save_gif,
+    )
+
+    statics = tuple(world.static_polygon(0, c) for c in range(len(world.layout.static_names)))
+    if scene.arena_size is not None:
+        bounds = (0.0, 0.0, *map(float, scene.arena_size))
+    else:
+        bounds = fitted_bounds(np.concatenate([*statics, *frames]))
+    renderer = Renderer(SceneView(bounds, body_views(world.model)), "rgb_array", 0, VIDEO_SIZE)
+    try:
+        images = (
+            renderer.render(FrameView(positions, statics, world.layout.static_names))
+            for positions in frames
+        )
+        return save_gif(images, path, frame_seconds, VIDEO_SCALE)
+    finally:
+        renderer.close()
+
+
 class _Parser(argparse.ArgumentParser):
     def error(self, message: str) -> NoReturn:
         """A bad command line is one line too (argparse would print its usage first)."""
@@ -107,19 +153,57 @@ class _Parser(argparse.ArgumentParser):
         sys.exit(2)
 
 
-def check_out(path: Path) -> None:
-    """Refuse an --out that `save` could not write, before simulating."""
-    if path.suffix != ".npz":
-        raise ValueError(f"--out: must name an .npz file, got {str(path)!r}")
+def check_writable(option: str, path: Path, suffix: str) -> None:
+    """Refuse a file `path` (given as `option`) that could not be written, or whose name
+    does not end in `suffix`, before simulating."""
+    if path.suffix != suffix:
+        raise ValueError(f"{option}: must name a {suffix} file, got {str(path)!r}")
     folder = path.parent
     if not folder.exists():
-        raise ValueError(f"--out: folder {str(folder)!r} does not exist")
+        raise ValueError(f"{option}: folder {str(folder)!r} does not exist")
     if not folder.is_dir():
-        raise ValueError(f"--out: {str(folder)!r} is not a folder")
+        raise ValueError(f"{option}: {str(folder)!r} is not a folder")
     if path.is_dir():
-        raise ValueError(f"--out: {str(path)!r} is a folder")
+        raise ValueError(f"{option}: {str(path)!r} is a folder")
     if not os.access(folder, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
-        raise ValueError(f"--out: {str(path)!r} is not writable")
+        raise ValueError(f"{option}: {str(path)!r} is not writable")
+
+
+def check_video(path: Path) -> None:
+    """Refuse a --video that could not be written or drawn (no pygame-ce or Pillow)."""
+    check_writable("--video", path, ".gif")
+    from squishy_env.render import check_gif_support
+
+    try:
+        check_gif_support()
+    except ImportError as error:
+        raise ValueError(f"--video: {error}") from None
+
+
+def frame_stride(scene: Scene, fps: float | None, steps: int) -> int:
+    """Steps per --video frame: the fewest that last a GIF frame
+    (`render.GIF_SHORTEST_FRAME`: every step of 1/50 s or longer), or more, those
+    nearest 1 / `fps` s; refused if `fps` asks for more than a frame a step or 50 fps,
+    or the video for more than MAX_VIDEO_FRAMES frames."""
+    from squishy_env.render import GIF_SHORTEST_FRAME
+
+    stride = max(1, math.ceil(GIF_SHORTEST_FRAME / scene.dt - 1e-9))
+    fastest = min(1.0 / GIF_SHORTEST_FRAME, 1.0 / scene.dt)
+    if fps is not None:
+        if not (math.isfinite(fps) and 0 < fps <= fastest * (1 + 1e-9)):
+            raise ValueError(
+                f"--fps: must be > 0 and at most {fastest:g} (a frame a step of "
+                f"{scene.dt:.4g} s, and at most {1 / GIF_SHORTEST_FRAME:g}, the fastest a GIF "
+                f"plays), got {fps}"
+            )
+        stride = max(stride, round(1.0 / (fps * scene.dt)))
+    frames = steps // stride + 1
+    if frames > MAX_VIDEO_FRAMES:
+        raise ValueError(
+            f"--video: {frames:,} frames at {1 / (stride * scene.dt):.4g} fps; at most "
+            f"{MAX_VIDEO_FRAMES:,} (fewer --seconds or a lower --fps)"
+        )
+    return stride
 
 
 def check_run(scene: Scene, seconds: float, worlds: int, record: bool) -> int:
@@ -158,19 +242,32 @@ def main(argv: list[str] | None = None) -> int:
         "--worlds", type=int, default=1, help=f"number of worlds in the batch (1 to {MAX_WORLDS})"
     )
     parser.add_argument("--out", type=Path, help="save the trajectory to this .npz file")
+    parser.add_argument(
+        "--video", type=Path, help="draw world 0 (every body and static) to this .gif file"
+    )
+    parser.add_argument(
+        "--fps",
+        type=float,
+        help="--video frames per second (default: every step, or as many as a GIF plays: 50)",
+    )
     args = parser.parse_args(argv)
     try:
         if not 1 <= args.worlds <= MAX_WORLDS:
             raise ValueError(f"--worlds: must be in [1, {MAX_WORLDS}], got {args.worlds}")
+        if args.fps is not None and args.video is None:
+            raise ValueError("--fps: sets the frame rate of --video; give --video too")
         if args.out is not None:
-            check_out(args.out)
+            check_writable("--out", args.out, ".npz")
+        if args.video is not None:
+            check_video(args.video)
         scene = load_scene(args.scene)
         steps = check_run(scene, args.seconds, args.worlds, record=args.out is not None)
+        stride = frame_stride(scene, args.fps, steps) if args.video is not None else 0
         world = scene.build(args.worlds)
     except ValueError as error:
         print(f"error: {error}", file=sys.stderr)
         return 2
-    trajectory, wall = run(world, steps, record=args.out is not None)
+    trajectory, frames, wall = run(world, steps, record=args.out is not None, frame_stride=stride)
     print(summary(world, trajectory, wall))
     if args.out is not None:
         try:
@@ -179,6 +276,17 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: --out: {error}", file=sys.stderr)
             return 2
         print(f"trajectory saved to {args.out}")
+    if args.video is not None:
+        try:
+            count = write_video(args.video, world, scene, frames, stride * world.dt)
+        except OSError as error:
+            print(f"error: --video: {error}", file=sys.stderr)
+            return 2
+        print(
+            f"video of world 0: {count} frames at {1 / (stride * world.dt):.4g} fps, "
+            f"{round(VIDEO_SIZE[0] * VIDEO_SCALE)} x {round(VIDEO_SIZE[1] * VIDEO_SCALE)} px, "
+            f"saved to {args.video}"
+        )
     return 0
 
 

@@ -12,6 +12,8 @@ import pytest
 from squishy_env.physics import load_scene
 from squishy_env.physics.__main__ import main
 from squishy_env.physics.scene import bundled_scene_path
+from squishy_env.render import OTHER_BODIES, PEG, Renderer, SceneView, body_views
+from tests.envs.test_render import MIN_FILL_SHARE, fill_shares
 from tests.physics import helpers as H
 
 
@@ -187,11 +189,21 @@ BAD_ARGUMENTS = [
     (["--worlds", "2.5"], "argument --worlds: invalid int value: '2.5'"),
     (["--out", "{tmp}/missing/run.npz"], "--out: folder '{tmp}/missing' does not exist"),
     (["--out", "{tmp}/file.txt/run.npz"], "--out: '{tmp}/file.txt' is not a folder"),
-    (["--out", "{tmp}/run"], "--out: must name an .npz file, got '{tmp}/run'"),
+    (["--out", "{tmp}/run"], "--out: must name a .npz file, got '{tmp}/run'"),
     (["--out", "{tmp}/folder.npz"], "--out: '{tmp}/folder.npz' is a folder"),
     (
         ["--seconds", "3600", "--worlds", "4096", "--out", "{tmp}/run.npz"],
         "--out: the trajectory would take 659.2 GiB of memory; at most 1 GiB",
+    ),
+    (["--video", "{tmp}/run.png"], "--video: must name a .gif file, got '{tmp}/run.png'"),
+    (["--video", "{tmp}/missing/run.gif"], "--video: folder '{tmp}/missing' does not exist"),
+    (["--fps", "10"], "--fps: sets the frame rate of --video; give --video too"),
+    (["--video", "{tmp}/run.gif", "--fps", "0"], "--fps: must be > 0 and at most 50 (a frame"),
+    (["--video", "{tmp}/run.gif", "--fps", "nan"], "--fps: must be > 0 and at most 50"),
+    (["--video", "{tmp}/run.gif", "--fps", "60"], "--fps: must be > 0 and at most 50"),
+    (
+        ["--seconds", "61", "--video", "{tmp}/run.gif"],
+        "--video: 1,831 frames at 30 fps; at most 1,800 (fewer --seconds or a lower --fps)",
     ),
 ]
 
@@ -248,19 +260,21 @@ def _modules_imported_by(code: str, roots: tuple[str, ...]) -> list[str]:
     result = subprocess.run(
         [sys.executable, "-c", probe], capture_output=True, text=True, check=True, timeout=300
     )
-    return json.loads(result.stdout)
+    return json.loads(result.stdout.splitlines()[-1])  # after what `code` printed
 
 
 _USE_PHYSICS = (
     "import squishy_env.physics\n"
     "from squishy_env.physics import load_scene\n"
     "world = load_scene('default').build(1)\n"
-    "world.step(world.initial_state())"
+    "world.step(world.initial_state())\n"
+    "from squishy_env.physics.__main__ import main\n"  # the runner draws only with --video
+    "main(['default', '--seconds', '0.1'])"
 )
 
 
 def test_importing_the_physics_package_imports_no_render_or_training_stack():
-    heavy = ("pygame", "torch", "stable_baselines3", "tensorboard", "matplotlib")
+    heavy = ("pygame", "PIL", "torch", "stable_baselines3", "tensorboard", "matplotlib")
     assert _modules_imported_by(_USE_PHYSICS, heavy) == []
 
 
@@ -286,3 +300,90 @@ def test_no_physics_module_imports_gymnasium_or_pygame():
             ]
     assert len(list(folder.glob("*.py"))) >= 8
     assert offenders == []
+
+
+def _gif(path) -> tuple[list[np.ndarray], list[int]]:
+    """The frames (H, W, 3) uint8 of the GIF at `path` and their delays, ms."""
+    from PIL import Image
+
+    frames, delays = [], []
+    with Image.open(path) as gif:
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            frames.append(np.asarray(gif.convert("RGB")))
+            delays.append(gif.info["duration"])
+    return frames, delays
+
+
+GIF_COLOUR_TOLERANCE = 8
+"""Per channel: the GIF's 256-colour palette gives the fill colours back within 5."""
+
+
+def test_video_draws_every_body_of_a_scene_at_its_time(tmp_path, capsys):
+    out = tmp_path / "boxes.gif"
+    assert main(["boxes", "--seconds", "1", "--video", str(out)]) == 0
+    stdout = capsys.readouterr().out
+    assert f"video of world 0: 31 frames at 30 fps, 400 x 300 px, saved to {out}" in stdout
+    frames, delays = _gif(out)
+    # Steps of 1/60 s are shorter than a GIF frame can be: every other step, 0 to 1 s.
+    assert len(frames) == 31 and all(frame.shape == (300, 400, 3) for frame in frames)
+    starts = np.cumsum([0, *delays])  # ms
+    assert np.abs(starts - np.arange(32) * 1000 / 30).max() <= 5
+    # The first frame is the scene's initial state: every box in a colour of its own.
+    world = load_scene("boxes").build(1)
+    view = SceneView((0.0, 0.0, 10.0, 7.5), body_views(world.model))
+    to_pixel = Renderer(view, "rgb_array", 0, (400, 300)).world_to_pixel  # the GIF's size
+    shares = fill_shares(frames[0], to_pixel, world.layout.initial_positions, view.bodies,
+                         OTHER_BODIES, GIF_COLOUR_TOLERANCE)  # fmt: skip
+    assert len(shares) == 8
+    assert all(inside >= MIN_FILL_SHARE for inside, _ in shares), shares
+    assert not np.array_equal(frames[0], frames[-1])  # they fell
+
+
+def test_video_of_a_scene_without_an_arena_is_fitted_to_it(tmp_path, capsys):
+    """dt 0.025 s: a frame every step by default; --fps 10 takes every fourth."""
+    scene = tmp_path / "open.yaml"
+    scene.write_text(
+        "dt: 0.025\ngravity: [0, -9.81]\n"
+        "statics: [{name: ground, box: {center: [0, -0.5], size: [6, 1]}}]\n"
+        "bodies:\n"
+        "  - {name: a, builder: rectangle, center: [-2, 0.5], size: [0.5, 0.5]}\n"
+        "  - {name: b, builder: pressure_ring, center: [1, 0.6], radius: 0.4, points: 16,"
+        " pressure: 40}\n"
+    )
+    for extra, count, fps in (([], 21, 40), (["--fps", "10"], 6, 10)):
+        out = tmp_path / f"open{fps}.gif"
+        assert main([str(scene), "--seconds", "0.5", "--video", str(out), *extra]) == 0
+        assert f"{count} frames at {fps} fps" in capsys.readouterr().out
+        frames, delays = _gif(out)
+        assert len(frames) == count
+        starts = np.cumsum([0, *delays])  # ms
+        assert np.abs(starts - np.arange(count + 1) * 1000 / fps).max() <= 5
+    _, cols = np.nonzero(_fill_mask_gif(frames[0], PEG))
+    # The ground, the widest thing, spans the frame but for the margin (2.5% a side).
+    assert cols.min() > 0 and cols.max() < 399 and cols.max() - cols.min() > 0.9 * 400
+    for colour in OTHER_BODIES[:2]:
+        assert _fill_mask_gif(frames[0], colour).sum() > 100, colour
+
+
+def _fill_mask_gif(frame: np.ndarray, colour) -> np.ndarray:
+    return (np.abs(frame.astype(int) - np.array(colour)) <= GIF_COLOUR_TOLERANCE).all(axis=2)
+
+
+@pytest.mark.parametrize(
+    ("missing", "message"),
+    [
+        (("pygame",), "--video: drawing needs pygame-ce (the render extra: pip install"),
+        (("PIL", "PIL.Image"), "--video: writing a GIF needs Pillow (the render extra"),
+    ],
+)
+def test_video_without_the_render_extra_is_one_error_before_simulating(
+    tmp_path, capsys, monkeypatch, missing, message
+):
+    for name in missing:
+        monkeypatch.setitem(sys.modules, name, None)  # `import name` now fails
+    assert main(["default", "--seconds", "1", "--video", str(tmp_path / "run.gif")]) == 2
+    out, err = capsys.readouterr()
+    assert out == ""
+    assert err.startswith(f"error: {message}") and err.count("\n") == 1, err
+    assert list(tmp_path.iterdir()) == []
