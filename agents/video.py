@@ -45,27 +45,9 @@ def record_episodes(
 
 def write_gif(frames: list[np.ndarray], path: str | Path, fps: float, scale: float = 0.5) -> None:
     """Write `frames` as a looping GIF at `fps`, resized by `scale`, atomically."""
-    from PIL import Image
+    from squishy_env.render import save_gif
 
-    images = []
-    for frame in frames:
-        image = Image.fromarray(frame)
-        if scale != 1.0:
-            size = (round(image.width * scale), round(image.height * scale))
-            image = image.resize(size, Image.Resampling.LANCZOS)
-        images.append(image.quantize(colors=128, method=Image.Quantize.MEDIANCUT))
-    write_file(
-        Path(path),
-        lambda partial: images[0].save(
-            partial,
-            format="GIF",
-            save_all=True,
-            append_images=images[1:],
-            duration=round(1000 / fps),
-            loop=0,
-            optimize=True,
-        ),
-    )
+    write_file(Path(path), lambda partial: save_gif(frames, partial, 1.0 / fps, scale))
 
 
 def main(argv: list[str] | None = None) -> int:
