@@ -3,12 +3,14 @@
 The task logic is `task.DropTask`, the same code the single env runs with N = 1.
 Finished worlds are reset with boolean masks, in NEXT_STEP mode (Gymnasium's
 default: the step after an episode ends resets that world and returns its first
-observation with reward 0) or SAME_STEP mode (reset at once; the last observation
-and info go in `info["final_obs"]` and `info["final_info"]`).
+observation with reward 0), SAME_STEP mode (reset at once; the last observation
+and info go in `info["final_obs"]` and `info["final_info"]`) or DISABLED mode (the
+caller resets the finished worlds with `reset(options={"reset_mask": mask})`).
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -28,7 +30,11 @@ from squishy_env.env import (
 )
 from squishy_env.task import DropTask
 
-SUPPORTED_AUTORESET_MODES = (AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP)
+SUPPORTED_AUTORESET_MODES = (
+    AutoresetMode.NEXT_STEP,
+    AutoresetMode.SAME_STEP,
+    AutoresetMode.DISABLED,
+)
 
 
 class SquishyDropVectorEnv(VectorEnv):
@@ -38,8 +44,10 @@ class SquishyDropVectorEnv(VectorEnv):
         num_envs: number of worlds.
         max_episode_steps: truncation length (500 when made with `gym.make_vec`).
         render_mode: `"rgb_array"` (a tuple of frames, one per world) or None.
-        autoreset_mode: `AutoresetMode.NEXT_STEP` (default) or `SAME_STEP` (or their
-            string values).
+        autoreset_mode: `AutoresetMode.NEXT_STEP` (default), `SAME_STEP` or `DISABLED`
+            (or their string values). In DISABLED mode a finished world stays finished
+            until the caller resets it with `reset(options={"reset_mask": mask})`;
+            stepping it before that raises `ResetNeeded` (SyncVectorEnv asserts).
         **kwargs: the env's arguments (scene, action_mode, obs_mode, num_pegs, wind).
     """
 
@@ -57,6 +65,8 @@ class SquishyDropVectorEnv(VectorEnv):
         autoreset_mode: AutoresetMode | str = AutoresetMode.NEXT_STEP,
         **kwargs: Any,
     ) -> None:
+        # First: Gymnasium 1.2's VectorEnv.__del__ closes an env whose __init__ raised.
+        self._renderers: list = []
         if isinstance(num_envs, bool) or not isinstance(num_envs, int) or num_envs < 1:
             raise ValueError(f"num_envs must be an integer >= 1, got {num_envs!r}")
         if not isinstance(max_episode_steps, int) or max_episode_steps < 1:
@@ -85,7 +95,6 @@ class SquishyDropVectorEnv(VectorEnv):
         self._needs_reset = np.zeros(num_envs, dtype=bool)
         self._started = False
         """Whether `reset` has run: `step` refuses before it."""
-        self._renderers: list = []
 
     def __getstate__(self) -> dict[str, Any]:
         # A copy (deepcopy, pickle) makes its own renderer when it renders.
@@ -94,14 +103,32 @@ class SquishyDropVectorEnv(VectorEnv):
     def reset(
         self, *, seed: int | list[int | None] | None = None, options: dict[str, Any] | None = None
     ) -> tuple[np.ndarray, dict[str, Any]]:
-        """Reset every world. An int seed s seeds world i with s + i (as SyncVectorEnv
-        does); a list gives one seed per world; None keeps each world's generator."""
+        """Reset every world, or with `options["reset_mask"]` (bool (N,), at least one
+        True) only those it marks, in any autoreset mode, as SyncVectorEnv does. An int
+        seed s seeds world i with s + i; a list gives one seed per world; None keeps each
+        world's generator. Returns observations (N, obs_dim) of every world and `{}`."""
+        mask = np.ones(self.num_envs, dtype=bool)
+        if isinstance(options, Mapping) and "reset_mask" in options:
+            if not self._started:
+                raise ValueError("options['reset_mask']: the first reset() resets every world")
+            mask = self._reset_mask(options["reset_mask"])
         for i, s in enumerate(self._seeds(seed)):
-            if s is not None:
+            if s is not None and mask[i]:
                 self._rngs[i] = seeding.np_random(s)[0]
-        self._reset_worlds(np.ones(self.num_envs, dtype=bool), options)
+        self._reset_worlds(mask, options)
         self._started = True
         return self.task.observe(), {}
+
+    def _reset_mask(self, mask: Any) -> np.ndarray:
+        """`mask` if it is what SyncVectorEnv accepts as a reset mask, else ValueError."""
+        where = "options['reset_mask']"
+        if not isinstance(mask, np.ndarray) or mask.dtype != np.bool_:
+            raise ValueError(f"{where}: must be a NumPy array of dtype bool, got {mask!r:.80}")
+        if mask.shape != (self.num_envs,):
+            raise ValueError(f"{where}: must have shape ({self.num_envs},), got {mask.shape}")
+        if not mask.any():
+            raise ValueError(f"{where}: must mark at least one world, got no True value")
+        return mask.copy()
 
     def _seeds(self, seed: int | list[int | None] | None) -> list[int | None]:
         if seed is None:
@@ -126,6 +153,12 @@ class SquishyDropVectorEnv(VectorEnv):
         if not self._started:
             raise ResetNeeded("SquishyDropVectorEnv: call reset() before step()")
         actions = check_action(actions, self.action_space)
+        if self.autoreset_mode == AutoresetMode.DISABLED and self._needs_reset.any():
+            raise ResetNeeded(
+                f"SquishyDropVectorEnv: worlds {np.flatnonzero(self._needs_reset).tolist()} "
+                "have ended: with autoreset_mode DISABLED, reset them with "
+                "reset(options={'reset_mask': mask}) before step()"
+            )
         # All worlds step in one call; a world due for a NEXT_STEP reset is reset
         # afterwards, which discards its step, as if it had not run.
         restarting = self._needs_reset.copy()
@@ -143,7 +176,7 @@ class SquishyDropVectorEnv(VectorEnv):
             truncated[restarting] = False
             observations = self.task.observe()
         done = terminated | truncated
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
+        if self.autoreset_mode != AutoresetMode.SAME_STEP:
             self._needs_reset = done
             return observations, reward, terminated, truncated, infos
         if done.any():

@@ -1,19 +1,24 @@
 """SquishyDropVectorEnv against the reference: gymnasium's SyncVectorEnv over single
-envs from `gym.make`, step for step and bit for bit, in both autoreset modes."""
+envs from `gym.make`, step for step and bit for bit, in all three autoreset modes (in
+DISABLED mode the test resets the finished worlds with a reset mask, as a caller does)."""
 
 from __future__ import annotations
 
+import contextlib
 import functools
+import gc
+import sys
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from gymnasium.error import ResetNeeded
 from gymnasium.vector import AutoresetMode, SyncVectorEnv
 
 from squishy_env.vector_env import SquishyDropVectorEnv
 from tests.envs.conftest import ENV_ID, assert_infos_equal, masked_infos, no_warnings
 
-MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP]
+MODES = [AutoresetMode.NEXT_STEP, AutoresetMode.SAME_STEP, AutoresetMode.DISABLED]
 
 
 def _reference(num_envs: int, mode: AutoresetMode, max_episode_steps: int, **kwargs):
@@ -63,16 +68,28 @@ def _compare(ours, reference, mode, seed, steps, action_seed=0, check_ends=True)
             assert not info.get("_is_success", np.zeros(n, bool))[previous_done].any()
             counts["restarts"] += int(previous_done.sum())
             previous_done = done
-        else:
+        elif mode == AutoresetMode.SAME_STEP:
             assert np.array_equal(info.get("_final_obs", np.zeros(n, bool)), done)
             for i in np.flatnonzero(done):
                 assert ours.single_observation_space.contains(info["final_obs"][i])
+            counts["restarts"] += int(done.sum())
+        elif done.any():
+            _reset_finished(ours, reference, done, seed=None if counts["restarts"] % 2 else t)
             counts["restarts"] += int(done.sum())
         counts["terminated"] += int(terminated.sum())
         counts["truncated"] += int(truncated.sum())
     if check_ends:
         assert counts["terminated"] > 0 and counts["truncated"] > 0, counts
     return counts
+
+
+def _reset_finished(ours, reference, done: np.ndarray, seed: int | None) -> None:
+    """DISABLED mode: reset the worlds marked `done` in both envs (alternately with a
+    new seed and with each world's own generator), and assert the same outcome."""
+    obs_a, info_a = ours.reset(seed=seed, options={"reset_mask": done.copy()})
+    obs_b, info_b = reference.reset(seed=seed, options={"reset_mask": done.copy()})
+    assert obs_a.dtype == obs_b.dtype and np.array_equal(obs_a, obs_b), "after a masked reset"
+    assert_infos_equal(masked_infos(info_a, len(done)), masked_infos(info_b, len(done)))
 
 
 @pytest.mark.parametrize("mode", MODES, ids=lambda m: m.name)
@@ -163,6 +180,8 @@ def test_termination_on_the_last_allowed_step_is_also_truncated(make_env, mode):
         (AutoresetMode.NEXT_STEP, AutoresetMode.NEXT_STEP),
         (AutoresetMode.SAME_STEP, AutoresetMode.SAME_STEP),
         ("SameStep", AutoresetMode.SAME_STEP),
+        (AutoresetMode.DISABLED, AutoresetMode.DISABLED),
+        ("Disabled", AutoresetMode.DISABLED),
     ],
 )
 def test_autoreset_mode_metadata(make_vec, requested, expected):
@@ -174,9 +193,75 @@ def test_autoreset_mode_metadata(make_vec, requested, expected):
     assert SquishyDropVectorEnv.metadata["autoreset_mode"] == AutoresetMode.NEXT_STEP
 
 
-def test_disabled_autoreset_is_refused(make_vec):
-    with pytest.raises(ValueError, match="autoreset_mode"):
-        make_vec(2, autoreset_mode=AutoresetMode.DISABLED)
+def test_unknown_autoreset_mode_is_refused(make_vec):
+    with pytest.raises(ValueError, match="Bounce"):
+        make_vec(2, autoreset_mode="Bounce")
+
+
+def _run_until_a_world_ends(ours, reference, seed: int) -> tuple[np.ndarray, np.ndarray]:
+    """Push both envs (DISABLED mode) down until some world ends: the last action and
+    which worlds ended."""
+    ours.reset(seed=seed)
+    reference.reset(seed=seed)
+    action = np.tile(np.array([0.0, -1.0], dtype=np.float32), (ours.num_envs, 1))
+    action[1:, 1] = 1.0 / 1.5  # only world 0 is pushed down; the others hover (weight)
+    for _ in range(1000):
+        _, _, terminated_a, truncated_a, _ = ours.step(action)
+        _, _, terminated_b, truncated_b, _ = reference.step(action)
+        done = terminated_a | truncated_a
+        assert np.array_equal(done, terminated_b | truncated_b)
+        if done.any():
+            return action, done
+    raise AssertionError("no world ended within 1000 steps")
+
+
+def test_disabled_mode_refuses_to_step_an_ended_world_as_sync_vector_env_does():
+    """Stepping an ended world without resetting it: SyncVectorEnv asserts, ours raises
+    ResetNeeded naming the worlds, before anything moves; after the masked reset both go
+    on identically, the other worlds untouched."""
+    mode = AutoresetMode.DISABLED
+    ours = gym.make_vec(ENV_ID, num_envs=3, max_episode_steps=300, autoreset_mode=mode)
+    reference = _reference(3, mode, 300)
+    try:
+        action, done = _run_until_a_world_ends(ours, reference, seed=4)
+        assert done.tolist() == [True, False, False]
+        with pytest.raises(AssertionError):
+            reference.step(action)
+        positions = ours.unwrapped.task.state.positions.copy()
+        with pytest.raises(ResetNeeded, match=r"worlds \[0\].*reset_mask"):
+            ours.step(action)
+        assert np.array_equal(ours.unwrapped.task.state.positions, positions)
+        _reset_finished(ours, reference, done, seed=None)
+        for _ in range(5):
+            a, b = ours.step(action), reference.step(action)
+            for x, y in zip(a[:4], b[:4], strict=True):
+                assert np.array_equal(x, y)
+    finally:
+        ours.close()
+        reference.close()
+
+
+@pytest.mark.parametrize(
+    ("mask", "fragment"),
+    [
+        pytest.param([True, False], "NumPy array of dtype bool", id="list"),
+        pytest.param(np.array([1, 0]), "NumPy array of dtype bool", id="int-array"),
+        pytest.param(np.array([True, False, True]), "shape (2,)", id="wrong-shape"),
+        pytest.param(np.zeros(2, dtype=bool), "at least one world", id="none-marked"),
+    ],
+)
+def test_bad_reset_mask_is_refused(make_vec, mask, fragment):
+    env = make_vec(2, autoreset_mode=AutoresetMode.DISABLED)
+    env.reset(seed=0)
+    with pytest.raises(ValueError, match=r"reset_mask") as error:
+        env.reset(options={"reset_mask": mask})
+    assert fragment in str(error.value)
+
+
+def test_reset_mask_on_the_first_reset_is_refused(make_vec):
+    env = make_vec(2, autoreset_mode=AutoresetMode.DISABLED)
+    with pytest.raises(ValueError, match=r"reset_mask.*first reset"):
+        env.reset(seed=0, options={"reset_mask": np.array([True, False])})
 
 
 def test_make_vec_uses_registered_time_limit(make_vec):
@@ -236,3 +321,17 @@ def test_every_declared_vector_render_mode_is_accepted(make_vec):
         env = make_vec(2, render_mode=mode)
         env.reset(seed=0)
         env.render()
+
+
+def test_a_refused_construction_closes_cleanly():
+    """Gymnasium 1.2's VectorEnv.__del__ closes even an env whose __init__ raised (1.4
+    has no __del__): that close must not fail for want of attributes."""
+    caught = []
+    hook, sys.unraisablehook = sys.unraisablehook, caught.append
+    try:
+        with contextlib.suppress(ValueError):
+            SquishyDropVectorEnv(num_envs=0)
+        gc.collect()
+    finally:
+        sys.unraisablehook = hook
+    assert [str(c.exc_value) for c in caught] == []
