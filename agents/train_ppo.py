@@ -13,6 +13,10 @@ holding the model, its VecNormalize statistics and a manifest: `agents.checkpoin
 name, flushed and renamed, so a killed run never leaves a half-written file; the final
 model is written after its statistics, so a run holding `final_model.zip` has them.
 
+At a terminal a progress bar shows how far training is; otherwise (under `nohup`, in CI,
+piped to a file) a plain line at most every 10 s gives the steps, steps/s and the latest
+evaluation's success rate. A first run says so before the simulator compiles.
+
 The whole config (and the command line's overrides) is checked before any work; a user
 error is one `error: ...` line and exit status 2. A new run refuses a run directory that
 already holds one. Ctrl-C saves a checkpoint first. `--resume RUN` continues from the
@@ -48,6 +52,7 @@ from agents.checkpoints import (
 from agents.cli import Parser, non_negative_int, positive_int, report_error
 from agents.config import TrainConfig, check_device, load_config, parse_config
 from agents.files import remove_file, write_file, write_text
+from agents.progress import ProgressLines, announce_compile
 
 DEFAULT_CONFIG = Path("configs/ppo_squishydrop.yaml")
 FINAL_MODEL = "final_model.zip"
@@ -98,7 +103,9 @@ def policy_kwargs(config: TrainConfig) -> dict[str, Any]:
 # --- callbacks -------------------------------------------------------------------------
 
 
-def make_callbacks(config: TrainConfig, run_dir: Path, eval_env):
+def make_callbacks(config: TrainConfig, run_dir: Path, eval_env, progress_lines: bool):
+    """Checkpoints, evaluation and, with `progress_lines`, plain progress lines (for a
+    stdout that is not a terminal, where the progress bar does not draw)."""
     from stable_baselines3.common.callbacks import BaseCallback, CallbackList, EvalCallback
 
     class AtomicCheckpoint(BaseCallback):
@@ -128,7 +135,24 @@ def make_callbacks(config: TrainConfig, run_dir: Path, eval_env):
         deterministic=True,
         verbose=0,
     )
-    return CallbackList([AtomicCheckpoint(config.checkpoint_freq), evaluate]), evaluate
+
+    class PlainProgress(BaseCallback):
+        """A progress line at most every 10 s: steps, steps/s, the latest evaluation."""
+
+        def __init__(self) -> None:
+            super().__init__()
+            self.lines = ProgressLines(config.n_timesteps, "last evaluation")
+
+        def _on_step(self) -> bool:
+            successes = evaluate.evaluations_successes
+            latest = float(np.mean(successes[-1])) if successes else None
+            self.lines.update(self.num_timesteps, latest)
+            return True
+
+    callbacks = [AtomicCheckpoint(config.checkpoint_freq), evaluate]
+    if progress_lines:
+        callbacks.append(PlainProgress())  # after evaluate, so it reports this step's
+    return CallbackList(callbacks), evaluate
 
 
 def save_run_checkpoint(model, run_dir: Path) -> Path:
@@ -205,6 +229,7 @@ def train(config: TrainConfig, run_dir: Path, resume: bool = False) -> dict[str,
     from stable_baselines3 import PPO
     from stable_baselines3.common.vec_env import VecNormalize
 
+    announce_compile()
     try:
         env = make_vec_env(config, config.n_envs, config.seed)
     except ValueError as error:  # the rest of the config is checked: the scene it names
@@ -231,7 +256,8 @@ def train(config: TrainConfig, run_dir: Path, resume: bool = False) -> dict[str,
     env = model.get_env()
     run_dir.mkdir(parents=True, exist_ok=True)
     write_text(run_dir / "config.yaml", yaml.safe_dump(config.to_yaml_entry(), sort_keys=False))
-    callbacks, evaluation = make_callbacks(config, run_dir, eval_env)
+    at_terminal = sys.stdout.isatty()
+    callbacks, evaluation = make_callbacks(config, run_dir, eval_env, not at_terminal)
     remaining = config.n_timesteps - model.num_timesteps
     start = time.perf_counter()
     try:
@@ -239,7 +265,7 @@ def train(config: TrainConfig, run_dir: Path, resume: bool = False) -> dict[str,
             model.learn(
                 remaining,
                 callback=callbacks,
-                progress_bar=True,
+                progress_bar=at_terminal,
                 reset_num_timesteps=checkpoint is None,
                 tb_log_name="ppo",
             )
