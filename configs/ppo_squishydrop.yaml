@@ -1,5 +1,6 @@
-# PPO on SquishyDrop-v0, in RL Zoo's hyperparameter layout. Every key is documented
-# in agents/config.py (TrainConfig, PPOArgs, PolicyKwargs); unknown keys are errors.
+# PPO on SquishyDrop-v0 for agents.train_ppo (RL Zoo's layout, but not a zoo file: RL Zoo's
+# own is configs/rl_zoo/ppo.yml). Every key is documented in agents/config.py (TrainConfig,
+# PPOArgs, PolicyKwargs); unknown keys are errors.
 SquishyDrop-v0:
   policy: MlpPolicy
   n_envs: 16
