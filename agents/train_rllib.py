@@ -72,9 +72,11 @@ def ppo_config(
     env_kwargs: dict[str, Any],
     max_episode_steps: int,
     cpus_per_env_runner: float = 1.0,
+    vectorize_mode: str = "vector_entry_point",
 ):
     """The RLlib PPOConfig: `env_runners` runners (0: sample in the driver) of
-    `envs_per_env_runner` worlds each, one native vector env per runner."""
+    `envs_per_env_runner` worlds each, one native vector env per runner (or, with
+    `vectorize_mode` "sync", RLlib's SyncVectorEnv of single envs, for comparison)."""
     import gymnasium as gym
     from ray.rllib.algorithms.ppo import PPOConfig
     from ray.rllib.core.rl_module.default_model_config import DefaultModelConfig
@@ -86,7 +88,7 @@ def ppo_config(
         .env_runners(
             num_env_runners=env_runners,
             num_envs_per_env_runner=envs_per_env_runner,
-            gym_env_vectorize_mode=gym.VectorizeMode.VECTOR_ENTRY_POINT,
+            gym_env_vectorize_mode=gym.VectorizeMode(vectorize_mode),
             num_cpus_per_env_runner=cpus_per_env_runner,
             rollout_fragment_length=ROLLOUT_STEPS,
         )
@@ -107,20 +109,36 @@ def ppo_config(
 
 
 def _runner_env(runner: Any) -> str:
-    """Which vector env an env runner steps, and on which machine."""
-    return f"{type(runner.env.unwrapped).__name__} on {socket.gethostname()}"
+    """Which vector env an env runner steps, on which machine, on how many threads."""
+    import numba
+
+    env, host, threads = (
+        type(runner.env.unwrapped).__name__,
+        socket.gethostname(),
+        numba.get_num_threads(),
+    )
+    return f"{env} on {host}, {threads} simulator thread{'s' if threads > 1 else ''}"
 
 
 def start_ray(address: str | None, env_runners: int, cpus_per_env_runner: float) -> None:
     """Join the cluster at `address`, or start a local instance with a logical CPU for
-    each env runner and one for the learner (RLlib waits forever for CPUs it lacks)."""
+    each env runner and one for the learner (RLlib waits forever for CPUs it lacks).
+    Either way each worker's simulator runs on as many threads as an env runner has
+    CPUs: with more, the threads of its parallel loop over worlds wait for cores that
+    other runners and the learner hold (16 worlds a runner sampled 5x slower so here)."""
     import ray
 
+    threads = max(1, math.floor(cpus_per_env_runner))
+    runtime_env = {"env_vars": {"NUMBA_NUM_THREADS": str(threads)}}
     if address is not None:
-        ray.init(address=address)
+        ray.init(address=address, runtime_env=runtime_env)
         return
     needed = math.ceil(env_runners * cpus_per_env_runner) + 1
-    ray.init(num_cpus=max(needed, os.cpu_count() or 1), include_dashboard=False)
+    ray.init(
+        num_cpus=max(needed, os.cpu_count() or 1),
+        include_dashboard=False,
+        runtime_env=runtime_env,
+    )
 
 
 def train(args: argparse.Namespace) -> dict[str, Any]:

@@ -7,6 +7,7 @@ from __future__ import annotations
 import importlib.util
 import json
 import math
+import re
 import sys
 from pathlib import Path
 
@@ -32,9 +33,9 @@ def test_two_env_runners_train_on_the_native_vector_env(tmp_path: Path):
     metrics = json.loads((run_dir / "metrics.json").read_text())
     # One rollout: 256 steps of each runner's 4 worlds.
     assert metrics["timesteps"] == 2048 and metrics["iterations"] == 1
-    assert [entry.split(" on ")[0] for entry in metrics["sampled_by"]] == [
-        "SquishyDropVectorEnv"
-    ] * 2
+    for entry in metrics["sampled_by"]:  # one CPU each: one simulator thread each
+        assert re.fullmatch(r"SquishyDropVectorEnv on \S+, 1 simulator thread", entry), entry
+    assert len(metrics["sampled_by"]) == 2
     # 256 steps of a 100-step limit: every world has ended episodes.
     assert math.isfinite(metrics["episode_return_mean"])
     assert 0.0 <= metrics["success_rate_last_100_episodes"] <= 1.0
