@@ -48,7 +48,7 @@ MAX_SEED = 2**32 - 1
 """SB3 seeds NumPy's global generator with the seed, which takes at most 2**32 - 1."""
 MAX_N_ENVS = 1024
 """Worlds per run. The native env's throughput grows little past 256 worlds on this
-project's 2 cores (README, Speed); 4x that leaves room for bigger machines, and far more
+project's 2 cores (docs/performance.md); 4x that leaves room for bigger machines, and far more
 only makes each rollout longer and its buffer larger."""
 MAX_SUBPROC_ENVS = 32
 """Worlds with vec_env: subproc, one process each (about 170 MiB resident apiece)."""

@@ -2,7 +2,7 @@
 
     python benchmarks/env_throughput.py [--repeats 5] [--block-seconds 0.5] [--skip-ppo]
 
-Prints a Markdown table (paste it into the README) of:
+Prints a Markdown table (paste it into docs/performance.md) of:
 - single env steps/s through `gym.make` (default wrappers, random actions), ours vs
   LunarLanderContinuous-v3 (Box2D) and Pendulum-v1;
 - vector env steps/s, the native `gym.make_vec` vs `SyncVectorEnv` over single envs,

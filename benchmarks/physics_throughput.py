@@ -29,7 +29,7 @@ Run from the repository root:
     python benchmarks/physics_throughput.py [--worlds 1 64 256] [--repeats 7]
         [--seconds-per-block 0.5] [--markdown]
 
---markdown prints a table to paste into the README, followed by the machine and the
+--markdown prints a table to paste into docs/performance.md, followed by the machine and the
 exact command.
 """
 

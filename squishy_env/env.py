@@ -151,7 +151,8 @@ class SquishyDropEnv(gym.Env):
 
     `gym.make_vec("SquishyDrop-v0", num_envs=N)` returns `SquishyDropVectorEnv`, which
     steps all N worlds in one simulator call, with the same task code as this class
-    (`autoreset_mode` NEXT_STEP by default, or SAME_STEP).
+    (`autoreset_mode` NEXT_STEP by default, SAME_STEP, or DISABLED: the caller resets
+    finished worlds with `reset(options={"reset_mask": mask})`).
 
     ## Version History
 
