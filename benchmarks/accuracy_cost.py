@@ -1300,12 +1300,12 @@ def summary_lines(results: dict, modes: dict) -> list[str]:
             + "; ".join(f"{r.method} x{r.substeps} ({1e3 * cost(r):.2f} ms)" for r in passing[:8])
             + ".",
             "",
-            f"**Recommendation: {describe(passing[0])}**, the cheapest that meets the "
-            + (
-                "criterion: the current default."
+            (
+                "**Recommendation: the current default**, the cheapest that meets the criterion."
                 if passing[0] is current
-                else f"criterion: {cost(passing[0]) / cost(current):.2f}x the current "
-                "default's batched cost."
+                else f"**Recommendation: {describe(passing[0])}**, the cheapest that meets the "
+                f"criterion: {cost(passing[0]) / cost(current):.2f}x the current default's "
+                "batched cost."
             ),
         ]
     else:
@@ -1314,7 +1314,7 @@ def summary_lines(results: dict, modes: dict) -> list[str]:
     if loose:
         lines.append(
             "Under the looser variant (1 cm at 1 s only) the cheapest is "
-            + describe(loose[0])
+            + ("the current default" if loose[0] is current else describe(loose[0]))
             + (
                 "; then "
                 + "; ".join(
