@@ -6,6 +6,8 @@ from __future__ import annotations
 import argparse
 import json
 import sys
+from collections.abc import Callable
+from pathlib import Path
 from typing import Any, NoReturn
 
 USER_ERROR = 2
@@ -18,6 +20,33 @@ class Parser(argparse.ArgumentParser):
 
     def error(self, message: str) -> NoReturn:
         self.exit(USER_ERROR, f"error: {message}\n")
+
+
+def tool_parser(prog: str, doc: str) -> Parser:
+    """A Parser whose help is a tool's module docstring `doc`: its first paragraph the
+    description, everything after the usage paragraph the epilog."""
+    summary, _, details = doc.partition("\n\n")
+    return Parser(
+        prog=prog,
+        description=summary,
+        epilog=details.split("\n\n", 1)[1],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+
+
+def finish_run(run: Callable[[], tuple[dict[str, Any], str | Path]]) -> int:
+    """Do a training tool's `run` (which returns its metrics and where it saved the
+    run) and print both; a user error (ValueError) is one error line and exit status 2,
+    Ctrl-C exit status 130 (the tool has saved what it could)."""
+    try:
+        metrics, saved = run()
+    except ValueError as error:
+        return report_error(error)
+    except KeyboardInterrupt:
+        return 130
+    print(json.dumps(metrics, indent=2))
+    print(f"run saved in {saved}")
+    return 0
 
 
 def report_error(error: Exception) -> int:

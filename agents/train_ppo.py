@@ -49,7 +49,7 @@ from agents.checkpoints import (
     resumable_checkpoint,
     save_checkpoint,
 )
-from agents.cli import Parser, non_negative_int, positive_int, report_error
+from agents.cli import finish_run, non_negative_int, positive_int, tool_parser
 from agents.config import TrainConfig, check_device, load_config, parse_config
 from agents.files import remove_file, write_file, write_text
 from agents.progress import ProgressLines, announce_compile
@@ -333,13 +333,7 @@ def resolve(args: argparse.Namespace) -> tuple[TrainConfig, Path, bool]:
 
 
 def main(argv: list[str] | None = None) -> int:
-    summary, _, details = __doc__.partition("\n\n")
-    parser = Parser(
-        prog="train_ppo",
-        description=summary,
-        epilog=details.split("\n\n", 1)[1],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = tool_parser("train_ppo", __doc__)
     parser.add_argument("--config", help=f"YAML config (default {DEFAULT_CONFIG})")
     parser.add_argument("--seed", type=non_negative_int, help="override the config's seed")
     parser.add_argument("--total-timesteps", type=positive_int, help="override n_timesteps")
@@ -353,16 +347,12 @@ def main(argv: list[str] | None = None) -> int:
     )
     args = parser.parse_args(argv)
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    try:
+
+    def run() -> tuple[dict[str, Any], Path]:
         config, run_dir, resume = resolve(args)
-        metrics = train(config, run_dir, resume)
-    except ValueError as error:
-        return report_error(error)
-    except KeyboardInterrupt:
-        return 130
-    print(json.dumps(metrics, indent=2))
-    print(f"run saved in {run_dir}")
-    return 0
+        return train(config, run_dir, resume), run_dir
+
+    return finish_run(run)
 
 
 if __name__ == "__main__":

@@ -37,7 +37,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from agents.cli import Parser, json_mapping, non_negative_int, positive_int, report_error
+from agents.cli import finish_run, json_mapping, non_negative_int, positive_int, tool_parser
 from agents.config import check_env_kwargs
 from agents.files import write_text
 from agents.progress import ProgressLines, announce_compile
@@ -202,13 +202,7 @@ def _number(value: Any) -> float | None:
 
 
 def main(argv: list[str] | None = None) -> int:
-    summary, _, details = __doc__.partition("\n\n")
-    parser = Parser(
-        prog="train_rllib",
-        description=summary,
-        epilog=details.split("\n\n", 1)[1],
-        formatter_class=argparse.RawDescriptionHelpFormatter,
-    )
+    parser = tool_parser("train_rllib", __doc__)
     parser.add_argument("--address", help="Ray cluster to join ('auto' on a node of one)")
     parser.add_argument("--env-runners", type=non_negative_int, default=2)
     parser.add_argument("--envs-per-env-runner", type=positive_int, default=16)
@@ -220,7 +214,8 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--run-dir", help="where to write the run (default runs/rllib_seed{S})")
     args = parser.parse_args(argv)
     os.environ.setdefault("SDL_VIDEODRIVER", "dummy")
-    try:
+
+    def run() -> tuple[dict[str, Any], str]:
         if not 0 < args.cpus_per_env_runner <= MAX_CPUS_PER_ENV_RUNNER:
             raise ValueError(
                 f"--cpus-per-env-runner: must be in (0, {MAX_CPUS_PER_ENV_RUNNER}], "
@@ -234,13 +229,9 @@ def main(argv: list[str] | None = None) -> int:
                 "Ray RLlib is not installed: pip install -c constraints.txt -e '.[rllib]'"
             ) from None
         metrics = train(args)
-    except ValueError as error:
-        return report_error(error)
-    except KeyboardInterrupt:
-        return 130
-    print(json.dumps(metrics, indent=2))
-    print(f"run saved in {metrics['checkpoint']}")
-    return 0
+        return metrics, metrics["checkpoint"]
+
+    return finish_run(run)
 
 
 if __name__ == "__main__":
