@@ -157,6 +157,13 @@ class SquishyDropEnv(gym.Env):
     ## Version History
 
     - v0: initial version.
+    - v0, 2026-12-18: contacts are held from substep to substep (docs/contacts.md): a
+      resting squishy keeps no velocity and does not creep, static friction holds inside
+      the friction cone, and bodies get rolling resistance (0.05 unless the scene says
+      otherwise); the bundled `balloons` scene has air drag (0.03 N s/m a point) so its
+      balloons stop wobbling. Trajectories differ from before wherever something
+      touches; the results in the README were re-measured. The id stays v0: the task, its spaces and
+      its reward are unchanged.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}

@@ -3,6 +3,10 @@
 dt: 0.016666666666666666
 substeps: 8
 gravity: [0.0, -9.81]
+# Air drag on every point (N s/m): a rim-only ring's ovalisation changes no edge length
+# to first order, so its springs' damping never reaches it; without drag the balloons
+# wobble for minutes (docs/contacts.md).
+drag: 0.03
 arena: {width: 10.0, height: 7.5}
 statics:
   - {name: ramp, polygon: [[0.0, 0.0], [4.0, 0.0], [0.0, 2.0]], friction: 0.3}

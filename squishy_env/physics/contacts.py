@@ -17,6 +17,13 @@ Between bodies the point may also be the midpoint of an outline edge (p, q), the
 (1 - s) x_p + s x_q with s = 1/2: it catches an edge passing through an edge with every
 vertex outside. All of the above then holds with x_p replaced by that point and w_p by
 (1 - s)^2 w_p + s^2 w_q.
+
+A contact that goes on touching is held through the next substep: `hold_contacts`,
+called by the integrators in every force evaluation, adds the normal and friction forces
+that stop its approach and its slip before the positions move, and rolling resistance
+(docs/contacts.md). So the stages above deal only with what is new: an impact, or what
+the held forces did not stop. A record holds rows [0, K) for this substep's contacts and,
+while the stages run, rows [K, 2K) for the last substep's (`keep_touching_contacts`).
 """
 
 from __future__ import annotations
@@ -53,6 +60,15 @@ is cleared rather than left to settle where the capped push-out just matches the
 # Columns of a contact record.
 C_POINT, C_POINT_B, C_EDGE_A, C_EDGE_B = 0, 1, 2, 3
 C_T, C_NX, C_NY, C_IMPULSE, C_FRICTION, C_WEIGHT, C_DEPTH, C_S = 0, 1, 2, 3, 4, 5, 6, 7
+C_AX, C_AY, C_HOLD_N, C_HOLD_T, C_GAP = 8, 9, 10, 11, 12
+RECORD_FLOATS = 13
+HOLD_ITERATIONS = 4
+HOLD_GAP = 2e-3
+HOLD_DEPTH = 1e-3
+"""m: a contact is held only while its point lies within [-HOLD_DEPTH, HOLD_GAP] of the
+surface: a deep overlap is left to the capped push-out of the contact stages."""
+"""m: a contact of the last substep is held while its point is no farther than this
+outside the surface."""
 
 
 class ContactBuffers(NamedTuple):
@@ -84,8 +100,8 @@ def contact_buffers(model: Model, num_worlds: int) -> ContactBuffers:
         loops=np.zeros((num_worlds, longest, 2)),
         start_loops=np.zeros((num_worlds, longest, 2)),
         body_boxes=np.zeros((num_worlds, model.num_bodies, 4)),
-        ints=np.zeros((num_worlds, capacity, 4), dtype=np.int64),
-        floats=np.zeros((num_worlds, capacity, 8)),
+        ints=np.zeros((num_worlds, 2 * capacity, 4), dtype=np.int64),
+        floats=np.zeros((num_worlds, 2 * capacity, RECORD_FLOATS)),
         counts=np.zeros(num_worlds, dtype=np.int64),
     )
 
@@ -267,17 +283,20 @@ def apply_impulse(
 
 @njit(cache=True)
 def record_contact(
-    ints, floats, count, p, q, s, i, j, t, nx, ny, impulse, friction, weight, depth
-) -> int:
+    ints, floats, count, p, q, s, i, j, t, nx, ny, impulse, friction, weight, depth,
+    ax=0.0, ay=0.0,
+) -> int:  # fmt: skip
     """Append a contact for the friction stage; returns the new count. A full buffer
     drops the record (friction for that contact is skipped, the contact itself is not)."""
-    if count >= ints.shape[0]:
+    if count >= ints.shape[0] // 2:
         return count
     ints[count, C_POINT], ints[count, C_POINT_B] = p, q
     ints[count, C_EDGE_A], ints[count, C_EDGE_B] = i, j
     floats[count, C_T], floats[count, C_NX], floats[count, C_NY] = t, nx, ny
     floats[count, C_IMPULSE], floats[count, C_FRICTION] = impulse, friction
     floats[count, C_WEIGHT], floats[count, C_DEPTH], floats[count, C_S] = weight, depth, s
+    floats[count, C_AX], floats[count, C_AY] = ax, ay
+    floats[count, C_HOLD_N], floats[count, C_HOLD_T] = 0.0, 0.0
     return count + 1
 
 
@@ -558,12 +577,13 @@ def collide_static(
                         depth = push_cap
                 restitution = max(m.body_restitution[body], m.static_restitution[c])
                 friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
+                anchor_x, anchor_y = px + depth * nx, py + depth * ny
                 impulse, weight = resolve_contact(
                     x, v, v_start, m, p, -1, 0.0, -1, -1, t, nx, ny, depth, restitution
                 )
                 count = record_contact(
                     ints, floats, count, p, -1, 0.0, -1, -1, t, nx, ny, impulse, friction,
-                    weight, depth,
+                    weight, depth, anchor_x, anchor_y,
                 )  # fmt: skip
     count = collide_static_vertices(
         x, x_start, v, v_start, m, vertices, boxes, loop, start_loop, body_boxes, ints, floats,
@@ -613,7 +633,7 @@ def collide_static_vertices(
                 )
                 count = record_contact(
                     ints, floats, count, -1, -1, 0.0, i, j, t, nx, ny, impulse, friction,
-                    weight, depth,
+                    weight, depth, vx, vy,
                 )  # fmt: skip
                 for r, kr in ((i, edge), (j, (edge + 1) % n)):
                     loop[kr, 0] = x[r, 0]
@@ -776,7 +796,9 @@ def apply_friction(
     v: np.ndarray, inverse_masses: np.ndarray, ints: np.ndarray, floats: np.ndarray, count: int
 ) -> None:
     """Coulomb friction for each recorded contact: the tangential impulse that would
-    stop the sliding, capped at mu times the contact's normal impulse.
+    stop the sliding, capped at mu times the contact's normal impulse. (A contact that
+    goes on touching is held through the next substep by `hold_contacts`, whose
+    friction force is what keeps it from creeping.)
 
     It takes the inverse masses (1/kg, (P,)), not the `Model`: a call numba does not
     inline pays for every array it is passed, and with all 24 this stage cost about
@@ -795,14 +817,256 @@ def apply_friction(
         )
 
 
+@njit(cache=True)
+def side_point(x, p, q, s, ax, ay):
+    """(1 - s) x_p + s x_q, or the anchor (ax, ay) for a static side (p = -1)."""
+    if p < 0:
+        return ax, ay
+    if q < 0:
+        return x[p, 0], x[p, 1]
+    return (1.0 - s) * x[p, 0] + s * x[q, 0], (1.0 - s) * x[p, 1] + s * x[q, 1]
+
+
+@njit(cache=True)
+def record_separation(x, ints, floats, c) -> float:
+    """m: how far contact c's point lies outside its surface now (negative: inside)."""
+    p, q, i, j = ints[c, C_POINT], ints[c, C_POINT_B], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
+    ax, ay = floats[c, C_AX], floats[c, C_AY]
+    px, py = side_point(x, p, q, floats[c, C_S], ax, ay)
+    ex, ey = side_point(x, i, j, floats[c, C_T], ax, ay)
+    return (px - ex) * floats[c, C_NX] + (py - ey) * floats[c, C_NY]
+
+
+@njit(cache=True)
+def relative_acceleration(f, w, p, q, s, i, j, t, nx, ny) -> float:
+    """Relative acceleration of the contact point over the edge point along n, m/s^2."""
+    ax, ay = 0.0, 0.0
+    if p >= 0:
+        ax += (1.0 - s) * f[p, 0] * w[p]
+        ay += (1.0 - s) * f[p, 1] * w[p]
+    if q >= 0:
+        ax += s * f[q, 0] * w[q]
+        ay += s * f[q, 1] * w[q]
+    if i >= 0:
+        ax -= (1.0 - t) * f[i, 0] * w[i] + t * f[j, 0] * w[j]
+        ay -= (1.0 - t) * f[i, 1] * w[i] + t * f[j, 1] * w[j]
+    return ax * nx + ay * ny
+
+
+@njit(cache=True)
+def add_contact_force(f, p, q, s, i, j, t, fx, fy) -> None:
+    if p >= 0:
+        f[p, 0] += (1.0 - s) * fx
+        f[p, 1] += (1.0 - s) * fy
+    if q >= 0:
+        f[q, 0] += s * fx
+        f[q, 1] += s * fy
+    if i >= 0:
+        f[i, 0] -= (1.0 - t) * fx
+        f[i, 1] -= (1.0 - t) * fy
+        f[j, 0] -= t * fx
+        f[j, 1] -= t * fy
+
+
+def no_held_contacts(h: float) -> tuple:
+    """What an integrator takes as its held contacts (`hold_contacts`) when there are
+    none: for running one outside a world (the stable-step check, tests)."""
+    return (np.zeros((0, 4), dtype=np.int64), np.zeros((0, RECORD_FLOATS)), 0, h)
+
+
+@njit(cache=True, inline="always")
+def touching(separation: float) -> bool:
+    """Whether a contact `separation` m outside its surface is held (see HOLD_DEPTH)."""
+    return -HOLD_DEPTH <= separation <= HOLD_GAP
+
+
+@njit(cache=True, inline="always")  # called by every force evaluation: see world.py
+def hold_contacts(held, x, v, f, m: Model) -> None:
+    """Contact forces of the last substep's contacts that still touch: the normal force
+    that stops the relative approach within the substep (a point a gap g away may close
+    it, no faster: speculative), and the Coulomb friction force that stops the slip
+    within it, capped at mu times the normal force; then each body's rolling resistance,
+    the torque that stops its turning within the substep, capped at its coefficient
+    times the sum of normal force x lever arm over its contacts with static colliders.
+    Projected Gauss-Seidel over the contacts and bodies, the contacts warm-started from
+    the last evaluation."""
+    ints, floats, count, h = held
+    if count == 0:
+        return
+    w = m.point_inverse_masses
+    for c in range(count):
+        gap = record_separation(x, ints, floats, c)
+        floats[c, C_GAP] = gap
+        if floats[c, C_WEIGHT] == 0.0 or not touching(gap):
+            floats[c, C_HOLD_N] = floats[c, C_HOLD_T] = 0.0
+            continue
+        p, q, i, j = ints[c, C_POINT], ints[c, C_POINT_B], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
+        s, t, nx, ny = floats[c, C_S], floats[c, C_T], floats[c, C_NX], floats[c, C_NY]
+        normal, tangent = floats[c, C_HOLD_N], floats[c, C_HOLD_T]
+        add_contact_force(f, p, q, s, i, j, t, normal * nx - tangent * ny,
+                          normal * ny + tangent * nx)  # fmt: skip
+    for sweep in range(HOLD_ITERATIONS):
+        if sweep == HOLD_ITERATIONS - 1:
+            # The bodies' rolling resistance once, before the last sweep over the
+            # contacts (which then answer its forces): a pass over every point of a
+            # resting body, too dear for every sweep.
+            for body in range(m.body_rolling_resistance.shape[0]):
+                if m.body_rolling_resistance[body] > 0.0:
+                    resist_rolling(body, held, x, v, f, m)
+        for c in range(count):
+            weight, gap = floats[c, C_WEIGHT], floats[c, C_GAP]
+            if weight == 0.0 or not touching(gap):
+                continue
+            # A held point comes to rest CONTACT_SKIN outside, where the contact
+            # stages leave a point they push out: one resting height either way.
+            gap = max(gap - CONTACT_SKIN, 0.0)
+            p, q, i, j = ints[c, C_POINT], ints[c, C_POINT_B], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
+            s, t, nx, ny = floats[c, C_S], floats[c, C_T], floats[c, C_NX], floats[c, C_NY]
+            vn = relative_normal_velocity(v, p, q, s, i, j, t, nx, ny)
+            an = relative_acceleration(f, w, p, q, s, i, j, t, nx, ny)
+            old_n = floats[c, C_HOLD_N]
+            # Speculative: the point may close the gap within the substep, no faster.
+            normal = max(0.0, old_n - ((vn + gap / h) / h + an) / weight)
+            vt = relative_normal_velocity(v, p, q, s, i, j, t, -ny, nx)
+            at = relative_acceleration(f, w, p, q, s, i, j, t, -ny, nx)
+            old_t = floats[c, C_HOLD_T]
+            cap = floats[c, C_FRICTION] * normal
+            tangent = min(cap, max(-cap, old_t - (vt / h + at) / weight))
+            dn, dt = normal - old_n, tangent - old_t
+            floats[c, C_HOLD_N], floats[c, C_HOLD_T] = normal, tangent
+            add_contact_force(f, p, q, s, i, j, t, dn * nx - dt * ny, dn * ny + dt * nx)
+
+
+@njit(cache=True, inline="always")
+def on_a_static(ints, floats, c, first, stop) -> bool:
+    """Whether held contact c presses a point or edge of points first..stop-1 against a
+    static collider."""
+    p, i = ints[c, C_POINT], ints[c, C_EDGE_A]
+    mine = (first <= p < stop and i < 0) or (first <= i < stop and p < 0)
+    return mine and floats[c, C_HOLD_N] > 0.0
+
+
+@njit(cache=True, inline="always")
+def resist_rolling(body, held, x, v, f, m: Model) -> None:
+    """Body `body`'s rolling resistance (see `hold_contacts`): the torque that stops its
+    turning within the substep, at most its coefficient times the sum over its held
+    contacts with static colliders (which take the reaction; between two bodies it would
+    have to resist their relative turning, both ways) of normal force x lever arm."""
+    ints, floats, count, h = held
+    first, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
+    resting = False
+    for c in range(count):
+        if on_a_static(ints, floats, c, first, stop):
+            resting = True
+            break
+    if not resting:
+        return
+    mass = cx = cy = 0.0
+    for k in range(first, stop):
+        mass += m.point_masses[k]
+        cx += m.point_masses[k] * x[k, 0]
+        cy += m.point_masses[k] * x[k, 1]
+    cx /= mass
+    cy /= mass
+    lever = 0.0
+    for c in range(count):
+        if on_a_static(ints, floats, c, first, stop):
+            px, py = side_point(x, ints[c, C_POINT], ints[c, C_POINT_B], floats[c, C_S],
+                                floats[c, C_AX], floats[c, C_AY])  # fmt: skip
+            lever += floats[c, C_HOLD_N] * np.sqrt((px - cx) ** 2 + (py - cy) ** 2)
+    inertia = spin = torque = 0.0
+    for k in range(first, stop):
+        rx, ry = x[k, 0] - cx, x[k, 1] - cy
+        inertia += m.point_masses[k] * (rx * rx + ry * ry)
+        spin += m.point_masses[k] * (rx * v[k, 1] - ry * v[k, 0])
+        torque += rx * f[k, 1] - ry * f[k, 0]
+    if inertia == 0.0:
+        return
+    cap = m.body_rolling_resistance[body] * lever
+    alpha = min(cap, max(-cap, -spin / h - torque)) / inertia
+    for k in range(first, stop):
+        f[k, 0] -= m.point_masses[k] * alpha * (x[k, 1] - cy)
+        f[k, 1] += m.point_masses[k] * alpha * (x[k, 0] - cx)
+
+
+@njit(cache=True)
+def same_contact(ints, floats, a, b) -> bool:
+    for k in range(4):
+        if ints[a, k] != ints[b, k]:
+            return False
+    if ints[a, C_POINT] < 0 or ints[a, C_EDGE_A] < 0:  # a static side: same place, same normal
+        if floats[a, C_NX] * floats[b, C_NX] + floats[a, C_NY] * floats[b, C_NY] < 0.99:
+            return False
+        if ints[a, C_POINT] < 0:
+            return floats[a, C_AX] == floats[b, C_AX] and floats[a, C_AY] == floats[b, C_AY]
+    return True
+
+
+@njit(cache=True)
+def keep_touching_contacts(x, w, ints, floats, count, previous) -> int:
+    """Append the previous substep's contacts (rows from K on) that still touch and were
+    not found again, with no impulse; returns the new count."""
+    capacity = ints.shape[0] // 2
+    for c in range(capacity, capacity + previous):
+        sep = record_separation(x, ints, floats, c)
+        if sep > HOLD_GAP or count >= capacity:
+            continue
+        found = False
+        for d in range(count):
+            if same_contact(ints, floats, c, d):
+                found = True
+                break
+        if found:
+            continue
+        for k in range(4):
+            ints[count, k] = ints[c, k]
+        for k in range(RECORD_FLOATS):
+            floats[count, k] = floats[c, k]
+        floats[count, C_IMPULSE] = 0.0
+        refresh_record(x, w, ints, floats, count)
+        floats[count, C_DEPTH] = -record_separation(x, ints, floats, count)
+        count += 1
+    return count
+
+
+@njit(cache=True)
+def refresh_record(x, w, ints, floats, c) -> None:
+    """Contact c's place on a body's edge (t, normal, weight) from the positions now: a
+    held contact slides and turns with the bodies."""
+    p, q, i, j = ints[c, C_POINT], ints[c, C_POINT_B], ints[c, C_EDGE_A], ints[c, C_EDGE_B]
+    if i < 0:
+        return
+    s = floats[c, C_S]
+    px, py = side_point(x, p, q, s, floats[c, C_AX], floats[c, C_AY])
+    ex, ey = x[j, 0] - x[i, 0], x[j, 1] - x[i, 1]
+    length2 = ex * ex + ey * ey
+    if length2 < 1e-24:
+        return
+    length = np.sqrt(length2)
+    t = min(1.0, max(0.0, ((px - x[i, 0]) * ex + (py - x[i, 1]) * ey) / length2))
+    floats[c, C_T], floats[c, C_NX], floats[c, C_NY] = t, ey / length, -ex / length
+    weight = w[i] * (1.0 - t) ** 2 + w[j] * t**2
+    if p >= 0:
+        weight += w[p] * (1.0 - s) ** 2
+    if q >= 0:
+        weight += w[q] * s**2
+    floats[c, C_WEIGHT] = weight
+
+
 @njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
 def resolve_contacts(
     program, x, x_start, v, v_start, m: Model, static_vertices, static_boxes, loop, start_loop,
-    body_boxes, ints, floats, h,
+    body_boxes, ints, floats, h, previous,
 ) -> int:  # fmt: skip
     """Run the contact stages listed in `program` for one world; returns the number
     of contacts recorded. `x_start` and `v_start` (P, 2) hold the positions and
     velocities at the substep's start, `h` (s) is the substep."""
+    capacity = ints.shape[0] // 2
+    for c in range(previous):
+        for k in range(4):
+            ints[capacity + c, k] = ints[c, k]
+        for k in range(RECORD_FLOATS):
+            floats[capacity + c, k] = floats[c, k]
     count = 0
     for stage in program:
         if stage == BODY_CONTACTS:
@@ -818,4 +1082,4 @@ def resolve_contacts(
             enforce_area_floors(x, v, m)
         elif stage == FRICTION:
             apply_friction(v, m.point_inverse_masses, ints, floats, count)
-    return count
+    return keep_touching_contacts(x, m.point_inverse_masses, ints, floats, count, previous)

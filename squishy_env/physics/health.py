@@ -30,6 +30,7 @@ from squishy_env.physics.contacts import (
     compute_body_boxes,
     gather_outline,
     in_box,
+    no_held_contacts,
     point_in_polygon,
 )
 from squishy_env.physics.forces import SPRINGS, best_fit_frame, goal_offset, outline_area
@@ -200,6 +201,7 @@ def amplification(integrator: str, omega: float, gamma: float, h: float) -> floa
             np.zeros((2, 2)),
             np.zeros((SCRATCH_SLOTS, 2, 2)),
             h,
+            no_held_contacts(h),
         )
         columns.append([(x[1, 0] - 1.0) / 1e-3, v[1, 0] / 1e-3])
     matrix = np.array(columns).T

@@ -2,15 +2,18 @@
 
 An integrator advances one world by one substep `h` (s):
 
-    integrator(force_program, x, v, control, m, f, scratch, h)
+    integrator(force_program, x, v, control, m, f, scratch, h, held)
 
 `x`, `v` (P, 2) are updated in place; `f` (P, 2) and `scratch` (SCRATCH_SLOTS, P, 2)
 are work buffers; forces come from `accumulate_forces(force_program, ...)`, as many
-times as the method needs. Contacts are not the integrator's business: the contact
-stages run after it, the same whatever the integrator, so the integrators can be
-compared fairly (docs/accuracy_cost.md does). One exception: implicit Euler then
-passes the contacts' corrections on through its system (`spread_contact_corrections`),
-since an implicit method answers an impulse with the whole body.
+times as the method needs, each time followed by the held contacts' forces
+(`contacts.hold_contacts(held, ...)`; `held` is the last substep's contact records,
+their count and h, or `contacts.no_held_contacts(h)`). Contacts are otherwise not the
+integrator's business: the contact stages run after it, the same whatever the
+integrator, so the integrators can be compared fairly (docs/accuracy_cost.md does). One
+exception: implicit Euler then passes the contacts' corrections on through its system
+(`spread_contact_corrections`), since an implicit method answers an impulse with the
+whole body.
 
 | name                  | force evaluations | order | undamped oscillator, omega h  |
 |-----------------------|-------------------|-------|-------------------------------|
@@ -33,6 +36,7 @@ from __future__ import annotations
 import numpy as np
 from numba import njit
 
+from squishy_env.physics.contacts import hold_contacts
 from squishy_env.physics.forces import MIN_SPRING_LENGTH, SPRINGS, accumulate_forces
 from squishy_env.physics.model import Model
 
@@ -71,9 +75,11 @@ def semi_implicit_euler(
     f: np.ndarray,
     scratch: np.ndarray,
     h: float,
+    held,
 ) -> None:
     """Symplectic Euler, the article's method: v += a h, then x += v h (new v)."""
     accumulate_forces(program, x, v, control, f, m)
+    hold_contacts(held, x, v, f, m)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         v[p, 0] += f[p, 0] * w * h
@@ -92,6 +98,7 @@ def forward_euler(
     f: np.ndarray,
     scratch: np.ndarray,
     h: float,
+    held,
 ) -> None:
     """Explicit Euler: x += v h and v += a(x, v) h, both from the old x and v.
 
@@ -100,6 +107,7 @@ def forward_euler(
     stabilises a mode only while omega h < 2 zeta (zeta its damping ratio).
     """
     accumulate_forces(program, x, v, control, f, m)
+    hold_contacts(held, x, v, f, m)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         x[p, 0] += v[p, 0] * h
@@ -118,6 +126,7 @@ def velocity_verlet(
     f: np.ndarray,
     scratch: np.ndarray,
     h: float,
+    held,
 ) -> None:
     """Velocity Verlet (kick, drift, kick), two force evaluations per substep:
 
@@ -135,6 +144,7 @@ def velocity_verlet(
     the contact stages change x and v in between: hence two evaluations, not one.
     """
     accumulate_forces(program, x, v, control, f, m)
+    hold_contacts(held, x, v, f, m)
     half = 0.5 * h
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
@@ -143,6 +153,7 @@ def velocity_verlet(
         x[p, 0] += v[p, 0] * h
         x[p, 1] += v[p, 1] * h
     accumulate_forces(program, x, v, control, f, m)
+    hold_contacts(held, x, v, f, m)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         v[p, 0] += f[p, 0] * w * half
@@ -159,6 +170,7 @@ def rk4(
     f: np.ndarray,
     scratch: np.ndarray,
     h: float,
+    held,
 ) -> None:
     """Classic fourth-order Runge-Kutta on (x, v), four force evaluations per substep.
 
@@ -175,6 +187,7 @@ def rk4(
     # x0 + c k_i h with c = 1/2, 1/2, 1; the sums weigh k1 by 1 and k2, k3 by 2.
     for stage in range(3):
         accumulate_forces(program, x, v, control, f, m)
+        hold_contacts(held, x, v, f, m)
         c = 1.0 if stage == 2 else 0.5
         weight = 1.0 if stage == 0 else 2.0
         for p in range(x.shape[0]):
@@ -187,6 +200,7 @@ def rk4(
                 x[p, d] = x0[p, d] + c * h * kx
                 v[p, d] = v0[p, d] + c * h * kv
     accumulate_forces(program, x, v, control, f, m)
+    hold_contacts(held, x, v, f, m)
     sixth = h / 6.0
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
@@ -372,6 +386,7 @@ def implicit_euler(
     f: np.ndarray,
     scratch: np.ndarray,
     h: float,
+    held,
 ) -> None:
     """Linearised backward Euler (one Newton step, Baraff & Witkin 1998):
 
@@ -401,6 +416,7 @@ def implicit_euler(
     per-spring blocks, (S, 4), are allocated per substep (the scratch is per point).
     """
     accumulate_forces(program, x, v, control, f, m)
+    hold_contacts(held, x, v, f, m)
     springs_on = has_springs(program)
     dv, r = scratch[0], scratch[1]
     springs = m.spring_points
@@ -506,15 +522,16 @@ def integrate(
     f: np.ndarray,
     scratch: np.ndarray,
     h: float,
+    held,
 ) -> None:
     """Run integrator number `integrator` (a value of `INTEGRATORS`)."""
     if integrator == SEMI_IMPLICIT_EULER:
-        semi_implicit_euler(program, x, v, control, m, f, scratch, h)
+        semi_implicit_euler(program, x, v, control, m, f, scratch, h, held)
     elif integrator == FORWARD_EULER:
-        forward_euler(program, x, v, control, m, f, scratch, h)
+        forward_euler(program, x, v, control, m, f, scratch, h, held)
     elif integrator == VELOCITY_VERLET:
-        velocity_verlet(program, x, v, control, m, f, scratch, h)
+        velocity_verlet(program, x, v, control, m, f, scratch, h, held)
     elif integrator == RK4:
-        rk4(program, x, v, control, m, f, scratch, h)
+        rk4(program, x, v, control, m, f, scratch, h, held)
     elif integrator == IMPLICIT_EULER:
-        implicit_euler(program, x, v, control, m, f, scratch, h)
+        implicit_euler(program, x, v, control, m, f, scratch, h, held)

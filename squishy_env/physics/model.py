@@ -73,6 +73,10 @@ class Model(NamedTuple):
     point_rest_offsets: np.ndarray = np.zeros((0, 2))
     """m, shape (P, 2): each point's rest position relative to its body's rest centre
     of mass (the shape that shape matching restores). Unused where the stiffness is 0."""
+    body_rolling_resistance: np.ndarray = np.zeros(0)
+    """Non-dimensional, shape (B,): a body resting on static colliders resists turning
+    with a torque of up to this times the sum over those contacts of normal force x
+    lever arm from its centre of mass (see `contacts.hold_contacts`); 0 = none."""
 
     @property
     def num_points(self) -> int:
@@ -125,6 +129,7 @@ def point_mass_model(
         drag=0.0,
         restitution_threshold=float(restitution_threshold),
         point_rest_offsets=np.zeros((masses.shape[0], 2)),
+        body_rolling_resistance=np.zeros(0),
     )
 
 
@@ -154,10 +159,13 @@ _SHAPES = {
     "body_shape_stiffness": ("B",),
     "body_area_floors": ("B",),
     "point_rest_offsets": ("P", 2),
+    "body_rolling_resistance": ("B",),
 }
 """The shape of each array field of `Model`, in the sizes its docstring names."""
-_MAY_BE_EMPTY = {"body_shape_stiffness", "body_area_floors", "point_rest_offsets"}
-"""The fields with defaults: empty in a model without shape matching or area floors."""
+_MAY_BE_EMPTY = {"body_shape_stiffness", "body_area_floors", "point_rest_offsets",
+                 "body_rolling_resistance"}  # fmt: skip
+"""The fields with defaults: empty in a model without shape matching, area floors or
+rolling resistance."""
 _SIZED_BY = {"P": "point_inverse_masses", "S": "spring_points", "B": "body_point_ranges",
              "E": "outline_points", "C": "static_ranges", "V": "static_vertices"}  # fmt: skip
 

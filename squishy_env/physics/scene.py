@@ -32,6 +32,7 @@ from squishy_env.physics.world import World
 
 DEFAULT_RESTITUTION = 0.2
 DEFAULT_FRICTION = 0.5
+DEFAULT_ROLLING_RESISTANCE = 0.05
 MIN_POINT_SEPARATION = 1e-6
 """m: two points of one body closer than this are coincident, a config error."""
 
@@ -79,7 +80,7 @@ RecursionError); a scene needs 5 levels."""
 
 _COMMON_BODY_KEYS = {
     "name", "builder", "mass", "stiffness", "damping", "restitution", "friction",
-    "velocity", "pinned", "shape_stiffness", "area_floor",
+    "velocity", "pinned", "shape_stiffness", "area_floor", "rolling_resistance",
 }  # fmt: skip
 _BUILDER_KEYS = {
     "rectangle": {"center", "size", "angle"},
@@ -385,6 +386,11 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
         ),
         "area_floor": _number(f"{where}.area_floor", spec.get("area_floor", 0.0), low=0.0, high=0.9)
         * signed_area(shape.points[shape.outline]),
+        "rolling_resistance": _number(
+            f"{where}.rolling_resistance",
+            spec.get("rolling_resistance", DEFAULT_ROLLING_RESISTANCE),
+            low=0.0,
+        ),
         "gas": gas,
         "min_area": min_area,
     }
@@ -675,6 +681,7 @@ class Scene:
             body_shape_stiffness=np.array([b["shape_stiffness"] for b in self.bodies]),
             body_area_floors=np.array([b["area_floor"] for b in self.bodies]),
             point_rest_offsets=np.concatenate(rest_offsets),
+            body_rolling_resistance=np.array([b["rolling_resistance"] for b in self.bodies]),
         )
         layout = Layout(
             body_names=tuple(b["name"] for b in self.bodies),

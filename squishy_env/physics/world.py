@@ -4,9 +4,11 @@ One step of `dt` seconds is `substeps` repetitions of
 
     forces (the scene's force stages) -> integrator -> contacts (the scene's contact stages)
 
-(with implicit Euler, then the contacts' corrections spread through its system),
-compiled into one call over all worlds. Stages a scene does not declare are not in the
-programs at all, so they cost nothing; `World.stages` names what runs, in order.
+(with implicit Euler, then the contacts' corrections spread through its system); the
+contacts that go on touching push back inside the next substep's force evaluations
+(`contacts.hold_contacts`), compiled into one call over all worlds. Stages a scene does
+not declare are not in the programs at all, so they cost nothing; `World.stages` names
+what runs, in order.
 
 The boundary into compiled code: the compiled step indexes without bounds checks and
 writes its arrays in place, so `World` checks everything it hands over (the model's
@@ -40,6 +42,8 @@ from squishy_env.physics.contacts import (
 )
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.health import (
+    CONTACT_OMEGA_H,
+    body_modes,
     energies,
     health_figures,
     world_is_finite,
@@ -161,6 +165,9 @@ class Programs(NamedTuple):
     travel: float
     """m: in a scene with contacts, the most a point may move in one piece of a substep
     (TRAVEL_FRACTION of the smallest body's size; see `travel_pieces`)."""
+    hold: int
+    """1 if the last substep's contacts push back inside the next one's force
+    evaluations (`contacts.hold_contacts`), 0 if not (see `World`)."""
 
 
 TRAVEL_FRACTION = 0.05
@@ -170,6 +177,20 @@ body's size per (piece of a) substep."""
 MAX_TRAVEL_PIECES = 64
 """At most this many pieces per substep (a point at 100 m/s in a 1/30 s substep moves
 3.3 m: a 0.5 m body's tenth in 64 pieces)."""
+
+
+def contact_forces_predict_the_motion(
+    model: Model, layout: Layout, effects: tuple[str, ...], integrator: str, h: float
+) -> bool:
+    """Whether held contacts (`contacts.hold_contacts`), whose forces come from the
+    explicit forces, predict a substep of h s: always under the explicit integrators
+    (`Scene.build` keeps their omega h <= CONTACT_OMEGA_H), under implicit Euler only at
+    such substeps too; beyond them its contacts are the contact stages' alone."""
+    if integrator != "implicit_euler":
+        return True
+    stiffest = max((mode[0] for mode in body_modes(model, layout, effects, integrator)),
+                   default=0.0)  # fmt: skip
+    return stiffest * h <= CONTACT_OMEGA_H
 
 
 def smallest_body_size(m: Model) -> float:
@@ -234,12 +255,13 @@ def _advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
         for _ in range(pieces):
             copy_points(start_x, xw)
             copy_points(start_v, vw)
-            integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, piece)
+            held = (ints, floats, work.contact_counts[w] * programs.hold, piece)
+            integrate(programs.integrator, forces, xw, vw, controls, m, fw, scratch, piece, held)
             if implicit:
                 copy_points(scratch[POSITIONS_BEFORE_CONTACTS], xw)
             work.contact_counts[w] = resolve_contacts(
                 contacts, xw, start_x, vw, start_v, m, vertices, boxes, loop, start_loop,
-                body_boxes, ints, floats, piece,
+                body_boxes, ints, floats, piece, work.contact_counts[w],
             )  # fmt: skip
             if implicit:
                 spread_contact_corrections(forces, xw, vw, m, scratch, piece)
@@ -312,6 +334,7 @@ def _unpacked_model(floats, ints, table) -> Model:
         _vector(floats, table, MODEL_ROW + 21),  # body_shape_stiffness
         _vector(floats, table, MODEL_ROW + 22),  # body_area_floors
         _array2(floats, table, MODEL_ROW + 23),  # point_rest_offsets
+        _vector(floats, table, MODEL_ROW + 24),  # body_rolling_resistance
     )
 
 
@@ -340,7 +363,7 @@ def _unpacked_programs(floats, ints, table) -> Programs:
     """`Programs` from a world's packed buffers, as `_unpacked_model`."""
     return Programs(
         _vector(ints, table, 0), _scalar(ints, table, 1), _vector(ints, table, 2),
-        _scalar(floats, table, 3),
+        _scalar(floats, table, 3), _scalar(ints, table, 4),
     )  # fmt: skip
 
 
@@ -437,6 +460,7 @@ class World:
         self.dt = float(dt)
         self.substeps = int(substeps)
         self.num_worlds = int(num_worlds)
+        h = self.dt / self.substeps
         force_names = [e for e in FORCE_STAGES if e in effects]
         contact_names = [e for e in CONTACT_STAGES if e in effects]
         programs = Programs(
@@ -444,6 +468,7 @@ class World:
             integrator=integrator_code(integrator),
             contacts=np.array([CONTACT_STAGES[e] for e in contact_names], dtype=np.int64),
             travel=smallest_body_size(model) * TRAVEL_FRACTION,
+            hold=int(contact_forces_predict_the_motion(model, layout, effects, integrator, h)),
         )
         self.stages: tuple[str, ...] = (*force_names, integrator, *contact_names)
         """The stages one substep runs, in order."""

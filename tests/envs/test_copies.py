@@ -107,7 +107,8 @@ def _vector_run(envs: gym.vector.VectorEnv, steps: int, seed: int) -> list:
 
 @pytest.mark.parametrize("copier", COPIERS)
 def test_a_copied_vector_env_continues_like_its_original_and_apart_from_it(copier):
-    envs = gym.make_vec(ENV_ID, num_envs=4, max_episode_steps=250)  # threaded worlds
+    # Threaded worlds, and a time limit at which these actions end episodes both ways.
+    envs = gym.make_vec(ENV_ID, num_envs=4, max_episode_steps=230)
     envs.reset(seed=8)
     for _ in range(30):
         envs.step(np.tile([0.2, -1.0], (4, 1)).astype(np.float32))

@@ -58,7 +58,11 @@ def test_ten_thousand_random_steps(make_env, action_mode):
     # Episodes last at most 500 steps (TimeLimit), so 10,000 steps hold at least 20.
     assert counts["episodes"] >= 19, counts
     assert counts["max_length"] <= 500, counts
-    assert counts["truncated"] > 0, counts
+    if action_mode == "centroid":
+        # Random pushes of the whole squishy keep some episodes going to the time limit;
+        # random forces per point mostly cancel, and static friction holds the landed
+        # squishy still (it settles every episode).
+        assert counts["truncated"] > 0, counts
 
 
 @pytest.mark.slow

@@ -205,7 +205,9 @@ def test_every_body_of_the_scene_is_drawn_where_it_is(make_env, scene):
     assert len(env.unwrapped.task.world.layout.body_names) == {"boxes": 8, "balloons": 3}[scene]
     _assert_every_body_drawn(env.render(), env)
     for _ in range(90):  # 1.5 s: everything has landed, the boxes on and against each other
-        env.step(np.array([0.3, -0.5], dtype=np.float32))
+        *_, terminated, truncated, _ = env.step(np.array([0.3, -0.5], dtype=np.float32))
+        if terminated or truncated:  # the squishy has landed first: draw the end
+            break
     _assert_every_body_drawn(env.render(), env)
 
 

@@ -187,11 +187,13 @@ def test_sliding_box_stops_at_the_coulomb_distance(mu, v0):
         speeds.append(H.body_velocity(world, state, "box")[0, 0])
     speeds = np.array(speeds)
     travelled = H.centroid(world, state, "box")[0, 0] - x0[0]
-    # Continuous: v0^2 / (2 mu g). Symplectic Euler moves before friction acts in each
-    # substep, which adds v0 h / 2 (a relative error of mu g h / v0, here < 0.5 %).
+    # Continuous: v0^2 / (2 mu g). The friction force acts within each substep (a held
+    # contact), so this is symplectic Euler's discrete stop under a constant
+    # deceleration: the speed falls before the box moves in each substep, which takes
+    # v0 h / 2 off (a relative error of mu g h / v0, here < 0.5 %).
     assert travelled == pytest.approx(v0**2 / (2 * mu * G), rel=0.02)
     h = world.substep
-    assert travelled == pytest.approx(v0**2 / (2 * mu * G) + v0 * h / 2, rel=2e-3)
+    assert travelled == pytest.approx(v0**2 / (2 * mu * G) - v0 * h / 2, rel=2e-4)
     # The deceleration is mu g while it slides, and it stays stopped afterwards (but for
     # the box's own vibration, set off by stopping).
     times = world.dt * np.arange(1, len(speeds) + 1)
@@ -229,13 +231,12 @@ def test_push_above_the_friction_limit_accelerates_at_f_over_m_minus_mu_g(push):
     assert slope == pytest.approx(force / 1.0 - mu * G, rel=0.01)
 
 
-def test_push_below_the_friction_limit_only_creeps_at_the_integrators_rate():
-    # Static friction: below mu m g the box should not slide. The scheme moves positions
-    # before the friction impulse cancels the substep's tangential velocity, so it creeps
-    # by about a h^2 per substep (a: the contact points' tangential acceleration), i.e. at
-    # a speed proportional to h that vanishes as h -> 0.
+def test_a_push_below_the_friction_limit_does_not_creep():
+    # Static friction: below mu m g the box does not slide at all, at any substep (the
+    # held contacts' friction force stops the slip within each substep; before, the
+    # positions moved before a friction impulse cancelled the substep's tangential
+    # velocity, and the box crept at a speed proportional to h).
     mu = 0.4
-    creep = []
     for substeps in (8, 32):
         world = _box_on_floor(mu, substeps=substeps, control=True)
         state = world.initial_state()
@@ -244,9 +245,7 @@ def test_push_below_the_friction_limit_only_creeps_at_the_integrators_rate():
         control[0, :, 0] = 0.5 * mu * 1.0 * G / 4
         x0 = H.centroid(world, state, "box")[0, 0]
         H.run(world, state, 60, control)
-        creep.append(H.centroid(world, state, "box")[0, 0] - x0)
-    assert 0 <= creep[1] < creep[0] / 3
-    assert creep[1] < 0.005  # m over 1 s at 32 substeps
+        assert abs(H.centroid(world, state, "box")[0, 0] - x0) < 1e-4  # m over 1 s
 
 
 # --- the default scene: a blob dropped on the floor ---------------------------------------
@@ -283,23 +282,7 @@ def test_default_blob_settles_on_the_floor():
             assert x[rim, 1].min() < 1e-3  # touching the floor, not hovering
 
 
-REPORTED_VELOCITY_BIAS = pytest.mark.xfail(
-    strict=True,
-    reason="the second force evaluation (Verlet's second kick, RK4's later stages) sees "
-    "the rim before the contact stage corrects it, so at rest the hub reports about "
-    "2 cm/s downward (of the order of g h) with no motion to show for it; needs the "
-    "contacts inside the integrator",
-)
-
-
-@pytest.mark.parametrize(
-    "integrator",
-    [
-        "semi_implicit_euler",
-        pytest.param("velocity_verlet", marks=REPORTED_VELOCITY_BIAS),
-        pytest.param("rk4", marks=REPORTED_VELOCITY_BIAS),
-    ],
-)
+@pytest.mark.parametrize("integrator", ["semi_implicit_euler", "velocity_verlet", "rk4"])
 def test_default_blob_at_rest_reports_no_spurious_point_velocities(integrator):
     spec = copy.deepcopy(load_scene("default").spec)
     spec["integrator"] = integrator

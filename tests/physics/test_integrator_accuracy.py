@@ -14,6 +14,7 @@ import copy
 import numpy as np
 import pytest
 
+from squishy_env.physics.contacts import no_held_contacts
 from squishy_env.physics.forces import accumulate_forces, outline_areas
 from squishy_env.physics.integrators import (
     CG_TOLERANCE,
@@ -327,7 +328,10 @@ def test_implicit_euler_solves_its_linear_system():
     dv = _dense_implicit_step(x, v, f, m, h)
     x1, v1 = x.copy(), v.copy()
     scratch = np.zeros((SCRATCH_SLOTS, *x.shape))
-    implicit_euler(world.programs.forces, x1, v1, np.zeros_like(x), m, np.zeros_like(x), scratch, h)
+    implicit_euler(
+        world.programs.forces, x1, v1, np.zeros_like(x), m, np.zeros_like(x), scratch, h,
+        no_held_contacts(h),
+    )  # fmt: skip
     scale = np.abs(dv).max()
     np.testing.assert_allclose(v1 - v, dv, rtol=0, atol=1e3 * CG_TOLERANCE * scale + 1e-13)
     np.testing.assert_allclose(x1, x + h * (v + dv), rtol=0, atol=1e-12)
@@ -525,8 +529,9 @@ def test_default_blob_drop_lands_and_settles(method):
 
 @pytest.mark.parametrize("method", ["forward_euler", "semi_implicit_euler"])
 def test_default_blob_needs_8_substeps_with_the_one_evaluation_explicit_methods(method):
-    # At 4 substeps they diverge: the state stops being finite, or the energy shoots
-    # past the start's, or the outline collapses or turns inside out.
+    # At 4 substeps they fail: the state stops being finite, or the energy rises 10%
+    # past the start's (a damped blob dropped onto an inelastic floor can never gain
+    # any), or the outline collapses or turns inside out.
     spec = copy.deepcopy(load_scene("default").spec)
     spec.update(integrator=method, substeps=4)
     world = _exact_world(spec)
@@ -539,7 +544,7 @@ def test_default_blob_needs_8_substeps_with_the_one_evaluation_explicit_methods(
             world.step(state)
             energy = _mechanical_energy(world, state)
             area = outline_areas(state.positions, world.model)[0, 0]
-            if not state.finite_worlds().all() or energy > 2 * e0 or area < 0.1 * rest_area:
+            if not state.finite_worlds().all() or energy > 1.1 * e0 or area < 0.1 * rest_area:
                 diverged = True
                 break
     assert diverged

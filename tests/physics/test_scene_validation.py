@@ -257,6 +257,11 @@ BAD = [
         id="negative friction",
     ),
     pytest.param(
+        _with("bodies[1].rolling_resistance", -0.1),
+        r"bodies\[1\]\.rolling_resistance: must be >= 0",
+        id="negative rolling resistance",
+    ),
+    pytest.param(
         _with("bodies[1].damping", -2.0),
         r"bodies\[1\]\.damping: must be >= 0",
         id="negative damping",

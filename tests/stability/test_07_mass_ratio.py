@@ -19,7 +19,10 @@ HEAVY = {"mass": 100.0, "stiffness": 60_000.0, "damping": 150.0}
 
 
 def _stack(light: dict) -> dict:
-    bodies = [blob("light", (5.0, 0.5 + 1e-3), **light), blob("heavy", (5.0, 1.6), **HEAVY)]
+    # 0.2 m off the light blob's centre, so that it rolls off (dropped dead centre, static
+    # friction and rolling resistance hold it on the flattened light blob, as they would
+    # a real ball).
+    bodies = [blob("light", (5.0, 0.5 + 1e-3), **light), blob("heavy", (5.2, 1.6), **HEAVY)]
     return scene(bodies)
 
 

@@ -34,9 +34,9 @@ OVERLOAD = (
 )
 
 
-def _blob_under_a_box(mass: float, shape_stiffness: float) -> Run:
+def _blob_under_a_box(mass: float, shape_stiffness: float, damping: float = 1.5) -> Run:
     bodies = [
-        blob("squishy", (5.0, 0.5 + 1e-3), shape_stiffness=shape_stiffness),
+        blob("squishy", (5.0, 0.5 + 1e-3), shape_stiffness=shape_stiffness, damping=damping),
         box("load", (5.0, 1.25), (1.04, 0.4), mass=mass, stiffness=500.0 * mass,
             damping=mass, friction=0.1),
     ]  # fmt: skip
@@ -47,13 +47,16 @@ def _blob_under_a_box(mass: float, shape_stiffness: float) -> Run:
 
 
 @pytest.mark.parametrize(
-    ("mass", "shape_stiffness"),
-    [(10.0, SHAPE_STIFFNESS), (30.0, SHAPE_STIFFNESS), (100.0, 20_000.0)],
+    ("mass", "shape_stiffness", "damping"),
+    [(10.0, SHAPE_STIFFNESS, 1.5), (30.0, SHAPE_STIFFNESS, 1.5), (100.0, 20_000.0, 30.0)],
 )
-def test_a_blob_under_a_heavy_box(mass, shape_stiffness):
+def test_a_blob_under_a_heavy_box(mass, shape_stiffness, damping):
     # 100 kg on 1 kg: the contacts carry a 1:100 mass ratio once the blob is stiff
     # enough to hold the weight (20,000 N/m: it rests 0.44 m down, at 0.77 of its area).
-    run = _blob_under_a_box(mass, shape_stiffness)
+    # The load bounces on the blob's shape-matching pull (undamped) at about 2 Hz, and
+    # the held contacts take no energy out of it: the blob's springs are damped 20 times
+    # the default so that it comes to rest within the run.
+    run = _blob_under_a_box(mass, shape_stiffness, damping)
     run.assert_energy_bounded()
     run.assert_at_rest_and_clean()
     # Squashed but carrying the box: the box rests on it, not on the floor.
