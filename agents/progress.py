@@ -12,7 +12,7 @@ import time
 from collections.abc import Callable
 from typing import TextIO
 
-COMPILE_NOTICE = "compiling the simulator (first run, about a minute)..."
+COMPILE_NOTICE = "compiling the simulator (first run, about 3 minutes on 2 cores)..."
 PROGRESS_INTERVAL = 10.0
 """Seconds, at least, between two progress lines."""
 
@@ -20,7 +20,8 @@ PROGRESS_INTERVAL = 10.0
 def simulator_needs_compiling() -> bool:
     """Whether numba's on-disk cache lacks the env's compiled kernels (a fresh clone,
     another Python or numba version, a changed task module): the first env step then
-    compiles them, which takes about a minute on 2 cores."""
+    compiles them, which takes about 3 minutes on 2 cores (`benchmarks/env_throughput.py`,
+    start-up cold)."""
     from squishy_env import task
 
     kernels = (

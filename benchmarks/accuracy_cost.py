@@ -45,6 +45,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 
+import contact_scenarios
 import effects_cost
 import numba
 import numpy as np
@@ -232,13 +233,19 @@ def record(world: World, frames: int, state: State | None = None) -> Trajectory:
 
 
 def time_runs(
-    worlds: dict, frames: int, repeats: int, where: str, warmup: int = 1
+    worlds: dict,
+    frames: int,
+    repeats: int,
+    where: str,
+    warmup: int = 1,
+    starts: dict | None = None,
 ) -> dict[object, float]:
     """Median wall seconds per simulated second of `frames` steps of each world, over
-    `repeats` rounds (round-robin over the worlds); `warmup` untimed steps each first."""
-    starts = {}
+    `repeats` rounds (round-robin over the worlds); `warmup` untimed steps each first.
+    Each run starts from `starts[key]` if given, else from the world's initial state."""
+    starts = dict(starts or {})
     for key, world in worlds.items():
-        starts[key] = world.initial_state()
+        starts.setdefault(key, world.initial_state())
         scratch = starts[key].copy()
         with np.errstate(all="ignore"):
             for _ in range(warmup):
@@ -255,6 +262,63 @@ def time_runs(
         progress(f"  {where}: timing round {r + 1}/{repeats}")
     simulated = frames * FRAME
     return {key: statistics.median(s) / simulated for key, s in seconds.items()}
+
+
+# --- scenario: the contact solver ----------------------------------------------------
+
+CONTACT_SETTLE, CONTACT_WATCH = 20.0, 60.0
+"""s: the resting blob settles, then is watched (as `tests/physics/test_resting_contacts`)."""
+
+
+def contact_rows(repeats: int) -> list[dict]:
+    """Per integrator at the default scene's substeps: the held contacts' accuracy (the
+    default blob alone on the floor once settled: its largest kinetic energy per kg and
+    fastest drift; a box inside the friction cone of a 20 degree slope: its drift; one
+    outside it at 40 degrees: its acceleration against Coulomb's) and their cost (wall
+    time per simulated second of the blob at rest, against the same blob floating
+    without gravity, where nothing touches)."""
+    rows, worlds, starts = [], {}, {}
+    for method in contact_scenarios.INTEGRATORS:
+        rest = contact_scenarios.watch(
+            contact_scenarios.alone_on_the_floor(method), CONTACT_SETTLE, CONTACT_WATCH
+        )
+        creep, _ = contact_scenarios.on_the_slope(20.0, 0.6, method)
+        _, sliding = contact_scenarios.on_the_slope(40.0, 0.3, method)
+        angle = math.radians(40.0)
+        coulomb = 9.81 * (math.sin(angle) - 0.3 * math.cos(angle))
+        rows.append({"method": method, "kinetic": rest["kinetic"], "drift": rest["drift"],
+                     "creep": creep, "slide_error": sliding / coulomb - 1.0})  # fmt: skip
+        resting = build_world(contact_scenarios.alone_on_the_floor(method))
+        state = resting.initial_state()
+        for _ in range(round(CONTACT_SETTLE / FRAME)):
+            resting.step(state)
+        starts[(method, "rest")] = state
+        floating = copy.deepcopy(contact_scenarios.alone_on_the_floor(method))
+        floating["gravity"] = [0.0, 0.0]
+        floating["bodies"][0]["center"] = [5.0, 3.0]
+        worlds[(method, "rest")], worlds[(method, "float")] = resting, build_world(floating)
+    seconds = time_runs(worlds, 60, repeats, "contacts", starts=starts)
+    for row in rows:
+        row["rest_cost"] = seconds[(row["method"], "rest")]
+        row["float_cost"] = seconds[(row["method"], "float")]
+    return rows
+
+
+def contact_table(rows: list[dict]) -> list[str]:
+    lines = [
+        "| integrator | at rest: largest KE (J/kg) | at rest: fastest drift (mm/s) "
+        "| slope 20 deg, mu 0.6: drift (mm/s) | slope 40 deg, mu 0.3: acceleration "
+        "against Coulomb | wall ms / sim s at rest | floating | rest / floating |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in rows:
+        lines.append(
+            f"| {r['method']} | {r['kinetic']:.1e} | {1e3 * r['drift']:.4f} "
+            f"| {1e3 * r['creep']:+.4f} | {100 * r['slide_error']:+.3f}% "
+            f"| {1e3 * r['rest_cost']:.2f} | {1e3 * r['float_cost']:.2f} "
+            f"| {r['rest_cost'] / r['float_cost']:.2f} |"
+        )
+    return lines
 
 
 # --- theory: one step of each method on a damped linear oscillator -------------------
@@ -1084,7 +1148,8 @@ def report(
         "## The integrators",
         "",
         "All share one signature and are picked by name (`integrator:` in a scene); the "
-        "contact stages run after the integrator in every substep, the same for all.",
+        "held contacts act inside every force evaluation and the contact stages run after "
+        "the integrator in every substep, the same for all (docs/contacts.md).",
         "",
         "| integrator | force evaluations / substep | order | undamped oscillator |",
         "|---|---:|---:|---|",
@@ -1210,6 +1275,19 @@ def report(
         "the rest area):",
         "",
         *health_table(blob),
+        "",
+        "## The contact solver: rest, a slope, and its cost",
+        "",
+        "Held contacts (docs/contacts.md) at the default scene's 8 substeps: the default "
+        f"blob alone on the floor, settled {CONTACT_SETTLE:g} s, then watched "
+        f"{CONTACT_WATCH:g} s (largest kinetic energy per kg, fastest drift of its centre "
+        "over a second); a 0.4 m box on a slope inside the friction cone (its drift over "
+        "10 s) and outside it (its acceleration against Coulomb's g (sin - mu cos)); the "
+        "cost of a simulated second of the blob at rest (held contacts and contact stages "
+        "at work in every substep) against the same blob floating without gravity, where "
+        "nothing touches (`benchmarks/contact_scenarios.py` has the stacks and scenes).",
+        "",
+        *contact_table(results["contacts"]),
         "",
         "## The largest stable step as stiffness grows",
         "",
@@ -1352,6 +1430,7 @@ def main(argv: list[str] | None = None) -> int:
         ("stiff", lambda: oscillator_rows(STIFF_K, args.repeats, "stiff")),
         ("bounce", lambda: bounce_rows(args.repeats)),
         ("blob", lambda: blob_rows(args.repeats)),
+        ("contacts", lambda: contact_rows(args.repeats)),
     ]
     for name, run in scenarios:
         progress(f"scenario {name} ...")
