@@ -157,14 +157,15 @@ def test_termination_on_the_last_allowed_step_is_also_truncated(make_env, mode):
     (and so SyncVectorEnv) reports terminated and truncated both True."""
     action = np.array([0.0, -1.0], dtype=np.float32)
     limit = _first_termination(make_env, seed=1, action=action)
-    ours = gym.make_vec(ENV_ID, num_envs=2, max_episode_steps=limit, autoreset_mode=mode)
-    reference = _reference(2, mode, limit)
+    # One world: a second (seeded 2) may end sooner, which DISABLED mode refuses to step.
+    ours = gym.make_vec(ENV_ID, num_envs=1, max_episode_steps=limit, autoreset_mode=mode)
+    reference = _reference(1, mode, limit)
     try:
         ours.reset(seed=1)
         reference.reset(seed=1)
         for _ in range(limit):
-            a = ours.step(np.stack([action, action]))
-            b = reference.step(np.stack([action, action]))
+            a = ours.step(action[None])
+            b = reference.step(action[None])
         assert b[2][0] and b[3][0], "the scenario: world 0 terminates at the time limit"
         for name, x, y in zip(("terminated", "truncated"), a[2:4], b[2:4], strict=True):
             assert np.array_equal(x, y), f"{name}: ours {x}, reference {y}"
