@@ -284,10 +284,9 @@ def contact_rows(repeats: int) -> list[dict]:
         )
         creep, _ = contact_scenarios.on_the_slope(20.0, 0.6, method)
         _, sliding = contact_scenarios.on_the_slope(40.0, 0.3, method)
-        angle = math.radians(40.0)
-        coulomb = 9.81 * (math.sin(angle) - 0.3 * math.cos(angle))
+        slide_error = sliding / contact_scenarios.coulomb(40.0, 0.3) - 1.0
         rows.append({"method": method, "kinetic": rest["kinetic"], "drift": rest["drift"],
-                     "creep": creep, "slide_error": sliding / coulomb - 1.0})  # fmt: skip
+                     "creep": creep, "slide_error": slide_error})  # fmt: skip
         resting = build_world(contact_scenarios.alone_on_the_floor(method))
         state = resting.initial_state()
         for _ in range(round(CONTACT_SETTLE / FRAME)):

@@ -116,6 +116,13 @@ def slope(degrees: float, mu: float, integrator: str) -> tuple[dict[str, Any], n
     return spec, np.array([np.cos(angle), np.sin(angle)])
 
 
+def coulomb(degrees: float, mu: float) -> float:
+    """m/s^2: a box's acceleration down a slope of `degrees` with friction `mu`,
+    g (sin - mu cos); negative: it holds."""
+    angle = np.radians(degrees)
+    return float(9.81 * (np.sin(angle) - mu * np.cos(angle)))
+
+
 def on_the_slope(degrees: float, mu: float, integrator: str) -> tuple[float, float]:
     """(drift m/s over 10 s after 1 s of settling, acceleration m/s^2 down the slope)."""
     spec, up = slope(degrees, mu, integrator)
@@ -219,9 +226,9 @@ def main(argv: list[str] | None = None) -> int:
                   flush=True)  # fmt: skip
         for degrees, mu in ((20, 0.6), (30, 0.8), (40, 0.3)):
             drift, acceleration = on_the_slope(degrees, mu, integrator)
-            coulomb = 9.81 * (np.sin(np.radians(degrees)) - mu * np.cos(np.radians(degrees)))
-            figure = (f"drift {drift * 1e3:+.4f} mm/s" if coulomb < 0 else
-                      f"acceleration {acceleration:.4f} m/s^2 (Coulomb {coulomb:.4f})")  # fmt: skip
+            limit = coulomb(degrees, mu)
+            figure = (f"drift {drift * 1e3:+.4f} mm/s" if limit < 0 else
+                      f"acceleration {acceleration:.4f} m/s^2 (Coulomb {limit:.4f})")  # fmt: skip
             print(f"| slope {degrees} deg, mu {mu} | {integrator} | | {figure} |", flush=True)
         for label, spec in (
             ("5 soft boxes, +2 cm per level", stack([0.0] + [0.02] * 4, integrator, SOFT)),

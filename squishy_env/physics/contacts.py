@@ -63,12 +63,13 @@ C_T, C_NX, C_NY, C_IMPULSE, C_FRICTION, C_WEIGHT, C_DEPTH, C_S = 0, 1, 2, 3, 4, 
 C_AX, C_AY, C_HOLD_N, C_HOLD_T, C_GAP = 8, 9, 10, 11, 12
 RECORD_FLOATS = 13
 HOLD_ITERATIONS = 4
+"""Projected Gauss-Seidel sweeps over the held contacts per force evaluation."""
 HOLD_GAP = 2e-3
-HOLD_DEPTH = 1e-3
-"""m: a contact is held only while its point lies within [-HOLD_DEPTH, HOLD_GAP] of the
-surface: a deep overlap is left to the capped push-out of the contact stages."""
 """m: a contact of the last substep is held while its point is no farther than this
 outside the surface."""
+HOLD_DEPTH = 1e-3
+"""m: ... and no deeper than this inside it: a deep overlap is left to the capped
+push-out of the contact stages."""
 
 
 class ContactBuffers(NamedTuple):
@@ -819,12 +820,10 @@ def apply_friction(
 
 @njit(cache=True)
 def side_point(x, p, q, s, ax, ay):
-    """(1 - s) x_p + s x_q, or the anchor (ax, ay) for a static side (p = -1)."""
+    """`point_on_edge(x, p, q, s)`, or the anchor (ax, ay) for a static side (p = -1)."""
     if p < 0:
         return ax, ay
-    if q < 0:
-        return x[p, 0], x[p, 1]
-    return (1.0 - s) * x[p, 0] + s * x[q, 0], (1.0 - s) * x[p, 1] + s * x[q, 1]
+    return point_on_edge(x, p, q, s)
 
 
 @njit(cache=True)

@@ -5,10 +5,10 @@ An integrator advances one world by one substep `h` (s):
     integrator(force_program, x, v, control, m, f, scratch, h, held)
 
 `x`, `v` (P, 2) are updated in place; `f` (P, 2) and `scratch` (SCRATCH_SLOTS, P, 2)
-are work buffers; forces come from `accumulate_forces(force_program, ...)`, as many
-times as the method needs, each time followed by the held contacts' forces
-(`contacts.hold_contacts(held, ...)`; `held` is the last substep's contact records,
-their count and h, or `contacts.no_held_contacts(h)`). Contacts are otherwise not the
+are work buffers; forces come from `evaluate_forces(force_program, ..., held)`, as many
+times as the method needs: the program's forces, then the held contacts' forces
+(`contacts.hold_contacts`; `held` is the last substep's contact records, their count and
+h, or `contacts.no_held_contacts(h)`). Contacts are otherwise not the
 integrator's business: the contact stages run after it, the same whatever the
 integrator, so the integrators can be compared fairly (docs/accuracy_cost.md does). One
 exception: implicit Euler then passes the contacts' corrections on through its system
@@ -58,6 +58,14 @@ CG_TOLERANCE = 1e-10
 """`implicit_euler` stops when |residual| <= CG_TOLERANCE |right-hand side|."""
 
 
+@njit(cache=True, inline="always")
+def evaluate_forces(program, x, v, control, f, m: Model, held) -> None:
+    """One force evaluation into f (N, (P, 2)): the force program's forces, then the held
+    contacts' answer to them (`contacts.hold_contacts`)."""
+    accumulate_forces(program, x, v, control, f, m)
+    hold_contacts(held, x, v, f, m)
+
+
 def integrator_code(name: str) -> int:
     """The code of integrator `name`; `ValueError` listing the valid names."""
     if name not in INTEGRATORS:
@@ -78,8 +86,7 @@ def semi_implicit_euler(
     held,
 ) -> None:
     """Symplectic Euler, the article's method: v += a h, then x += v h (new v)."""
-    accumulate_forces(program, x, v, control, f, m)
-    hold_contacts(held, x, v, f, m)
+    evaluate_forces(program, x, v, control, f, m, held)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         v[p, 0] += f[p, 0] * w * h
@@ -106,8 +113,7 @@ def forward_euler(
     1 + (omega h)^2 every substep, so it is unstable at every step size; damping
     stabilises a mode only while omega h < 2 zeta (zeta its damping ratio).
     """
-    accumulate_forces(program, x, v, control, f, m)
-    hold_contacts(held, x, v, f, m)
+    evaluate_forces(program, x, v, control, f, m, held)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         x[p, 0] += v[p, 0] * h
@@ -143,8 +149,7 @@ def velocity_verlet(
     The force at the end of a substep is not reused at the start of the next, since
     the contact stages change x and v in between: hence two evaluations, not one.
     """
-    accumulate_forces(program, x, v, control, f, m)
-    hold_contacts(held, x, v, f, m)
+    evaluate_forces(program, x, v, control, f, m, held)
     half = 0.5 * h
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
@@ -152,8 +157,7 @@ def velocity_verlet(
         v[p, 1] += f[p, 1] * w * half
         x[p, 0] += v[p, 0] * h
         x[p, 1] += v[p, 1] * h
-    accumulate_forces(program, x, v, control, f, m)
-    hold_contacts(held, x, v, f, m)
+    evaluate_forces(program, x, v, control, f, m, held)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         v[p, 0] += f[p, 0] * w * half
@@ -186,8 +190,7 @@ def rk4(
     # Stages 1-3: k_i from the current stage state, then the next stage state
     # x0 + c k_i h with c = 1/2, 1/2, 1; the sums weigh k1 by 1 and k2, k3 by 2.
     for stage in range(3):
-        accumulate_forces(program, x, v, control, f, m)
-        hold_contacts(held, x, v, f, m)
+        evaluate_forces(program, x, v, control, f, m, held)
         c = 1.0 if stage == 2 else 0.5
         weight = 1.0 if stage == 0 else 2.0
         for p in range(x.shape[0]):
@@ -199,8 +202,7 @@ def rk4(
                 dv_sum[p, d] += weight * kv
                 x[p, d] = x0[p, d] + c * h * kx
                 v[p, d] = v0[p, d] + c * h * kv
-    accumulate_forces(program, x, v, control, f, m)
-    hold_contacts(held, x, v, f, m)
+    evaluate_forces(program, x, v, control, f, m, held)
     sixth = h / 6.0
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
@@ -415,8 +417,7 @@ def implicit_euler(
     scratch: [0] dv, [1] residual, [2]-[4] the solver's (see `solve_system`). The
     per-spring blocks, (S, 4), are allocated per substep (the scratch is per point).
     """
-    accumulate_forces(program, x, v, control, f, m)
-    hold_contacts(held, x, v, f, m)
+    evaluate_forces(program, x, v, control, f, m, held)
     springs_on = has_springs(program)
     dv, r = scratch[0], scratch[1]
     springs = m.spring_points
