@@ -61,6 +61,9 @@ from squishy_env.physics.world import TRAVEL_FRACTION, World, travel_pieces
 FRAME = 1.0 / 60.0
 """s: one `World.step` (the env's frame)."""
 SUBSTEPS = (1, 2, 4, 8, 16, 32, 64)
+BLOB_SUBSTEPS = (1, 2, 4, 8, 10, 12, 16, 32, 64)
+"""The blob's counts: SUBSTEPS and, between 8 and 16, where the criterion's cheapest
+passing count lies (`criterion_text`)."""
 METHODS = ("forward_euler", "semi_implicit_euler", "velocity_verlet", "rk4", "implicit_euler")
 REFERENCE_SUBSTEPS = 4096
 """RK4 substeps per frame of the numerical references."""
@@ -638,7 +641,7 @@ def blob_rows(repeats: int) -> tuple[list[Row], dict]:
     impact_frames = round(IMPACT_SECONDS / FRAME)
     rows, worlds = [], {}
     for method in METHODS:
-        for n in SUBSTEPS:
+        for n in BLOB_SUBSTEPS:
             world = build_world(blob_spec(method, n))
             worlds[(method, n)] = world
             traj = record(world, frames)
@@ -1346,7 +1349,8 @@ def summary_lines(results: dict, modes: dict) -> list[str]:
         "about 2 for the stiffest mode (8 substeps for the default blob).",
         "- **velocity_verlet**: two force evaluations, second order for position-only "
         "forces (exact in free fall), the same stability limit; with damping its error "
-        "has a first-order term. The better buy when trajectories must be accurate.",
+        "has a first-order term, and under the held contacts its bounces come off a "
+        "little too fast, first order in h (docs/contacts.md). Exact in flight.",
         "- **rk4**: four evaluations, fourth order on smooth motion and a 41 % larger "
         "stability limit; once contacts act it is first order like the rest, so its "
         "extra evaluations buy little in contact-rich scenes. For smooth, contact-free "
@@ -1367,7 +1371,7 @@ def summary_lines(results: dict, modes: dict) -> list[str]:
     article = by_key[("semi_implicit_euler", 8)]
     if article is not current:
         lines += [
-            f"The article's method at the same step, {describe(article)}: {verdict(article)}; "
+            f"The article's method at 8 substeps, {describe(article)}: {verdict(article)}; "
             f"the default costs {cost(current) / cost(article):.2f}x as much (batched).",
             "",
         ]

@@ -5,7 +5,7 @@ Measures point-substeps per second,
     steps * worlds * substeps * points / wall seconds,
 
 for batches of 1, 64 and 256 worlds of ``load_scene("default").build(W)``: one ring
-blob (25 points, 8 substeps per 1/60 s step) in the closed arena.
+blob (25 points, the scene's substeps per 1/60 s step) in the closed arena.
 
 Timed regime: the blob resting on the floor. Each world starts from the scene's
 initial state, its x moved by a different offset (spread over +/-1.5 m, so the worlds

@@ -164,6 +164,11 @@ class SquishyDropEnv(gym.Env):
       balloons stop wobbling. Trajectories differ from before wherever something
       touches; the results in the README were re-measured. The id stays v0: the task, its spaces and
       its reward are unchanged.
+    - v0, 2026-12-18 (later): the default scene steps with semi-implicit Euler at 10
+      substeps instead of velocity Verlet at 8, at the same cost: under the held contacts
+      Verlet's bounces came off too fast (2.1 cm from the converged drop at 1.5 s), the
+      new default is within 1 cm (docs/accuracy_cost.md). The README's results were
+      re-measured; task, spaces and reward unchanged.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}

@@ -1,8 +1,8 @@
 # The default scene: one ring blob dropped into the closed 10 m x 7.5 m arena.
 # Units: m, kg, s, N. Every key is documented in squishy_env/physics/scene.py.
 dt: 0.016666666666666666    # s per step (1/60)
-substeps: 8                 # integrator substeps per step
-integrator: velocity_verlet  # accuracy against cost: docs/accuracy_cost.md (and docs/contacts.md, what is left)
+substeps: 10                # integrator substeps per step
+integrator: semi_implicit_euler  # the cheapest that meets the accuracy criterion: docs/accuracy_cost.md
 gravity: [0.0, -9.81]       # m/s^2
 restitution_threshold: 0.5  # m/s: slower impacts do not bounce
 arena: {width: 10.0, height: 7.5, wall_thickness: 1.0, restitution: 0.2, friction: 0.6}

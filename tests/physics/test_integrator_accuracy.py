@@ -492,7 +492,7 @@ def test_pinned_points_never_move(method):
 # --- the default blob ---------------------------------------------------------------------
 
 
-# Substeps per 1/60 s step of the drop test: the default 8 for every method but
+# Substeps per 1/60 s step of the drop test: 8 for every method but
 # forward Euler, whose limit on this blob is h < c/k = 2.5 ms (its only damping is the
 # springs'); at 8 substeps (h = 2.08 ms) it is stable but settles slowly, so it gets 16.
 DROP_SUBSTEPS = {method: 8 for method in METHODS} | {"forward_euler": 16}
@@ -504,7 +504,6 @@ def test_default_blob_drop_lands_and_settles(method):
     # theory, docs/accuracy_cost.md: symplectic Euler needs w_max h below about 2 with
     # the springs' damping, 7+ substeps; Verlet and RK4 4+; implicit Euler any.)
     spec = copy.deepcopy(load_scene("default").spec)
-    assert spec["substeps"] == 8
     spec.update(integrator=method, substeps=DROP_SUBSTEPS[method])
     world = _exact_world(spec)
     state = world.initial_state()
@@ -525,6 +524,26 @@ def test_default_blob_drop_lands_and_settles(method):
     assert 0.4 < centroid[1] < 0.55  # resting on the floor (radius 0.5 m)
     assert speed < 0.05
     assert H.kinetic_energy(world.model, state.velocities)[0] < 0.05
+
+
+def test_the_default_scene_meets_the_accuracy_criterion():
+    # docs/accuracy_cost.md's criterion: every point of the default drop within 1 cm of
+    # the converged run at 1 s (the end of the free fall) and 1.5 s (after the first
+    # bounce), a third of the task's 3 cm touch tolerance. Converged: RK4 at 1024
+    # substeps, itself within 0.03 cm of semi-implicit Euler at 1024 there.
+    default = load_scene("default").spec
+    reference = copy.deepcopy(default)
+    reference.update(integrator="rk4", substeps=1024)
+    runs = [_exact_world(default), _exact_world(reference)]
+    states = [world.initial_state() for world in runs]
+    errors = {}
+    for k in range(1, 91):
+        for world, state in zip(runs, states, strict=True):
+            world.step(state)
+        if k in (60, 90):
+            gap = np.linalg.norm(states[0].positions[0] - states[1].positions[0], axis=1)
+            errors[k / 60] = gap.max()
+    assert errors[1.0] < 0.01 and errors[1.5] < 0.01, errors
 
 
 @pytest.mark.parametrize("method", ["forward_euler", "semi_implicit_euler"])
