@@ -8,8 +8,8 @@ inside out). It also reports the deepest penetration seen at any step
 (`info["max_penetration"]`; bodies in motion, so not the at-rest bound of
 docs/stability.md).
 
-`--plain` removes every body's shape matching and area floor (docs/stability.md, F6 and
-F7), to show what that protection buys a scene, e.g.
+`--plain` removes every body's shape matching and area floor, the default floor too
+(docs/stability.md, F6, F7 and F15), to show what that protection buys a scene, e.g.
 
     python benchmarks/random_agents.py --scene boxes
     python benchmarks/random_agents.py --scene boxes --plain

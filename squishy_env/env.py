@@ -169,6 +169,11 @@ class SquishyDropEnv(gym.Env):
       Verlet's bounces came off too fast (2.1 cm from the converged drop at 1.5 s), the
       new default is within 1 cm (docs/accuracy_cost.md). The README's results were
       re-measured; task, spaces and reward unchanged.
+    - v0, 2026-12-23: every body has an area floor of a tenth of its rest area unless its
+      scene sets another, so a crushed body cannot turn inside out (docs/stability.md,
+      F15). The default squishy never comes near it: under random full-force actions
+      (64 worlds x 20,000 steps, each action mode) the default env steps bitwise as
+      before, so the README's results stand.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}

@@ -750,29 +750,34 @@ def enforce_area_floors(x: np.ndarray, v: np.ndarray, m: Model) -> None:
     sum to zero over the body and have no torque (the area does not change when the
     body translates or rotates), so momentum and angular momentum are kept. A body
     crushed flat so fast that its outline would fold onto itself stops at its floor
-    instead, and cannot turn inside out.
+    instead, and cannot turn inside out. The projection is linearised, and a body
+    collapsed nearly to a point has tiny gradients that would fling its points far: no
+    point moves farther than sqrt(A_floor) (the side of a square of the floor's area)
+    in one substep, and the floor is reached over a few substeps instead.
     """
     for body in range(m.body_area_floors.shape[0]):
         floor = m.body_area_floors[body]
         if floor <= 0.0:
             continue
         area = outline_area(x, m, body)
-        if area >= floor:
+        if not area < floor:  # at or above its floor, or not finite (reported, not fixed)
             continue
         start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
         n = stop - start
-        denominator, rate = 0.0, 0.0
+        denominator, rate, farthest = 0.0, 0.0, 0.0
         for k in range(n):
             i = m.outline_points[start + k]
             after = m.outline_points[start + (k + 1) % n]
             before = m.outline_points[start + (k + n - 1) % n]
             gx = 0.5 * (x[after, 1] - x[before, 1])
             gy = 0.5 * (x[before, 0] - x[after, 0])
-            denominator += m.point_inverse_masses[i] * (gx * gx + gy * gy)
+            g2 = gx * gx + gy * gy
+            denominator += m.point_inverse_masses[i] * g2
             rate += gx * v[i, 0] + gy * v[i, 1]
+            farthest = max(farthest, m.point_inverse_masses[i] * np.sqrt(g2))
         if denominator < 1e-300:
             continue
-        lam = (floor - area) / denominator
+        lam = min((floor - area) / denominator, np.sqrt(floor) / farthest)
         mu = -rate / denominator if rate < 0.0 else 0.0
         # Gradients from the positions before the move, so the update is one projection.
         first_x, first_y = x[m.outline_points[start], 0], x[m.outline_points[start], 1]

@@ -61,14 +61,15 @@ def add_spring_forces(x: np.ndarray, v: np.ndarray, f: np.ndarray, m: Model) -> 
         f[b, 1] -= tension * ny
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
 def outline_area(x: np.ndarray, m: Model, body: int) -> float:
     """Signed area of a body's outline, m^2 (positive while counter-clockwise)."""
     start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
     twice_area = 0.0
     for k in range(start, stop):
+        # The next point without an integer modulo (dear in a loop this short).
         i = m.outline_points[k]
-        j = m.outline_points[start + (k + 1 - start) % (stop - start)]
+        j = m.outline_points[k + 1] if k + 1 < stop else m.outline_points[start]
         twice_area += x[i, 0] * x[j, 1] - x[j, 0] * x[i, 1]
     return 0.5 * twice_area
 

@@ -33,6 +33,11 @@ from squishy_env.physics.world import World
 DEFAULT_RESTITUTION = 0.2
 DEFAULT_FRICTION = 0.5
 DEFAULT_ROLLING_RESISTANCE = 0.05
+DEFAULT_AREA_FLOOR = 0.1
+"""Fraction of a body's rest area below which its outline is pushed back out (effect
+`area_floor`) unless the scene sets another: a guard on every body, so that a crushed
+one never turns inside out (the mirror image of a body satisfies all its springs); at
+a tenth of the rest area it never acts on a body its scene does not crush."""
 MIN_POINT_SEPARATION = 1e-6
 """m: two points of one body closer than this are coincident, a config error."""
 
@@ -384,7 +389,9 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
         "shape_stiffness": _number(
             f"{where}.shape_stiffness", spec.get("shape_stiffness", 0.0), low=0.0
         ),
-        "area_floor": _number(f"{where}.area_floor", spec.get("area_floor", 0.0), low=0.0, high=0.9)
+        "area_floor": _number(
+            f"{where}.area_floor", spec.get("area_floor", DEFAULT_AREA_FLOOR), low=0.0, high=0.9
+        )
         * signed_area(shape.points[shape.outline]),
         "rolling_resistance": _number(
             f"{where}.rolling_resistance",
@@ -807,13 +814,14 @@ RECOVERY_EFFECTS = {"shape_stiffness": "shape_matching", "area_floor": "area_flo
 
 
 def plain_bodies(spec: Mapping[str, Any]) -> dict[str, Any]:
-    """The scene `spec` with every body made plain: its `RECOVERY_EFFECTS` keys removed
-    (and those effects from a declared `effects` list), so that only its springs (and
-    gas) hold its shape. For comparing what the recovery effects buy a scene
-    (docs/stability.md)."""
+    """The scene `spec` with every body made plain: no shape matching and no area floor,
+    not even the default one (`DEFAULT_AREA_FLOOR`), and those effects taken from a
+    declared `effects` list, so that only its springs (and gas) hold its shape. For
+    comparing what the recovery effects buy a scene (docs/stability.md)."""
     plain = dict(spec)
     plain["bodies"] = [
-        {k: v for k, v in body.items() if k not in RECOVERY_EFFECTS} for body in spec["bodies"]
+        {**{k: v for k, v in body.items() if k != "shape_stiffness"}, "area_floor": 0.0}
+        for body in spec["bodies"]
     ]
     if "effects" in spec:
         recovery = set(RECOVERY_EFFECTS.values())

@@ -103,7 +103,10 @@ def test_stages_run_in_order_forces_then_integrator_then_contacts():
 
 def test_stages_inferred_from_the_scene_contents():
     one_body = H.scene([H.rectangle("box", (2.0, 2.0))], gravity=[0.0, -9.81])
-    assert H.build(one_body).stages == ("gravity", "springs", "semi_implicit_euler")
+    # Every body has the default area floor (scene.DEFAULT_AREA_FLOOR): the guard is on.
+    assert H.build(one_body).stages == ("gravity", "springs", "semi_implicit_euler", "area_floor")
+    unguarded = H.scene([H.rectangle("box", (2.0, 2.0), area_floor=0.0)], gravity=[0.0, -9.81])
+    assert H.build(unguarded).stages == ("gravity", "springs", "semi_implicit_euler")
     full = H.scene(
         [H.balloon("balloon", (2.0, 2.0)), H.blob("blob", (4.0, 2.0), friction=0.5)],
         gravity=[0.0, -9.81],
@@ -112,12 +115,14 @@ def test_stages_inferred_from_the_scene_contents():
     )
     assert H.build(full).stages == (
         "gravity", "springs", "pressure", "drag", "semi_implicit_euler",
-        "body_contacts", "static_contacts", "friction",
+        "area_floor", "body_contacts", "static_contacts", "friction",
     )  # fmt: skip
     frictionless = H.scene(
         [H.rectangle("a", (1.0, 1.0), friction=0.0), H.rectangle("b", (3.0, 1.0), friction=0.0)]
     )
-    assert H.build(frictionless).stages == ("springs", "semi_implicit_euler", "body_contacts")
+    assert H.build(frictionless).stages == (
+        "springs", "semi_implicit_euler", "area_floor", "body_contacts"
+    )  # fmt: skip
 
 
 @pytest.mark.parametrize("declared", [False, True])
@@ -130,7 +135,9 @@ def test_the_boxes_scene_runs_the_recovery_effects_and_its_plain_copy_does_not(d
     assert recovery <= set(Scene(spec).build().stages)
     assert not recovery & set(Scene(plain).build().stages)
     for body, plain_body in zip(spec["bodies"], plain["bodies"], strict=True):
-        assert plain_body == {k: v for k, v in body.items() if k not in RECOVERY_EFFECTS}
+        # No floor at all, not even the default one.
+        unprotected = {k: v for k, v in body.items() if k not in RECOVERY_EFFECTS}
+        assert plain_body == {**unprotected, "area_floor": 0.0}
     others = {k: v for k, v in spec.items() if k not in ("bodies", "effects")}
     assert {k: v for k, v in plain.items() if k not in ("bodies", "effects")} == others
     if declared:

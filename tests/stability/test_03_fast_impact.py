@@ -8,7 +8,8 @@ through nor slips between two of them.
 
 The default body survives 30 m/s impacts straight down as it is, at 8 substeps and at
 16. At 100 m/s it is crushed flat: into the floor it came through at 8 substeps by luck
-and turns inside out at 12, 16 or 24; into the thin platform, or obliquely at 30 m/s,
+and, at 12, 16 or 24, turned inside out until every body had an area floor by default
+(a tenth of its rest area); now there, into the thin platform, and obliquely at 30 m/s,
 it keeps a local fold of its rim (a folded rim is an equilibrium of its springs):
 strict xfails; it still never tunnels, stays finite and gains no energy (a test with
 the inversion check off). The recovery effects (an area floor against flattening, shape matching
@@ -63,12 +64,9 @@ def _run_and_check(run: Run, target: str) -> None:
 
 
 FOLDS = (
-    "a plain ring blob (no shape matching) keeps a local fold of its rim after this "
-    "impact: the folded rim is an equilibrium of its springs"
-)
-INVERTS = (
-    "a plain ring blob (no shape matching, no area floor) crushed flat at 100 m/s turns "
-    "inside out (at 8 substeps it happens to come through; at 12, 16 and 24 it does not)"
+    "a ring blob of springs alone keeps a local fold of its rim after this impact: the "
+    "folded rim is an equilibrium of its springs, and only shape matching undoes it (the "
+    "protected blob passes); its default area floor keeps it from turning inside out"
 )
 
 
@@ -78,7 +76,7 @@ def test_a_30_m_s_impact_straight_down_leaves_the_default_body_whole(target, sub
     _run_and_check(Run(_impact(30.0, target, 0.0, substeps)), target)
 
 
-@pytest.mark.xfail(strict=True, reason=INVERTS)
+@pytest.mark.xfail(strict=True, reason=FOLDS)
 def test_a_100_m_s_impact_into_the_floor_leaves_the_default_body_whole():
     _run_and_check(Run(_impact(100.0, "floor", 0.0, 16)), "floor")
 
@@ -90,7 +88,7 @@ def test_a_100_m_s_impact_into_the_platform_leaves_the_default_body_whole():
 
 @pytest.mark.parametrize(("target", "substeps"), [("floor", 16), ("platform", 8)])
 def test_a_100_m_s_impact_never_tunnels_the_default_body(target, substeps):
-    # Crushed, the plain body inverts or keeps a fold (the strict xfails above), so its
+    # Crushed, the plain body keeps a fold (the strict xfails above), so its
     # inversion is not checked here; but no point goes into or through the platform or
     # the floor, the state stays finite and the energy bounded.
     run = Run(_impact(100.0, target, 0.0, substeps), check_inversion=False)

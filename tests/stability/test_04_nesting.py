@@ -27,7 +27,8 @@ BOXES_SCENE = {
 }
 """The bundled `boxes` scene's boxes: 4 kg, 2000 N/m, protected as above."""
 HEAVY = {key: value for key, value in BOXES_SCENE.items() if key not in RECOVERY_EFFECTS}
-"""The same boxes without their protection."""
+"""The same boxes without their shape matching and their own area floor (the default
+floor, a tenth of the rest area, stays)."""
 
 
 def _drop(speed: float, material: dict, **keys) -> dict:
@@ -64,23 +65,19 @@ NEAR_30 = (28.0, 29.0, 30.0, 31.0, 32.0)
 """m/s: a crushing impact's outcome is chaotic in the speed, so a claim at 30 m/s is
 checked at its neighbours too."""
 
-CRUSHED_FLAT = (
-    "from about 26 m/s (450 J at 30 m/s) the impact crushes the plain big box flat, which it "
-    "cannot hold (it stores at most ~210 J): all four corners on the floor, every spring "
-    "along it, an equilibrium of a plain box, and the small box's bottom edge (an "
-    "edge-midpoint contact) holds it there, so the sign of its area is rounding and flips. "
-    "The boxes never end nested; up to 25 m/s every check passes at every step. The area "
-    "floor prevents it (the protected boxes pass)"
-)
+# From about 26 m/s (450 J at 30 m/s) the impact crushes the big demo box flat, more than
+# it can hold (it stores at most ~210 J): all four corners on the floor, every spring
+# along it, an equilibrium of a box of springs alone, and the small box's bottom edge
+# holds it there. Without an area floor the sign of its area is then rounding, and it
+# ended inside out (strict xfails until the default area floor, scene.DEFAULT_AREA_FLOOR,
+# made every body keep a tenth of its area).
 
 
-@pytest.mark.xfail(strict=True, reason=CRUSHED_FLAT)
 def test_the_demo_boxes_never_end_nested_near_30_m_s():
     for speed in NEAR_30:
         _check(Run(_drop(speed, DEMO)), every_step=False)
 
 
-@pytest.mark.xfail(strict=True, reason=CRUSHED_FLAT)
 def test_the_demo_boxes_stay_apart_at_every_step_at_30_m_s():
     _check(Run(_drop(30.0, DEMO)))
 
@@ -107,12 +104,7 @@ def test_the_boxes_scene_boxes_never_nest_near_30_m_s(speed):
     _check(Run(_drop(speed, BOXES_SCENE)))
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="the boxes scene's 4 kg boxes without their protection, near 30 m/s (from "
-    "about 22 m/s): the big box is crushed flat and held flat by the small one, its area's "
-    "sign flipping by rounding (see the demo boxes); with it they pass at all five",
-)
+# Crushed flat and held flat by the small box, as the demo boxes above.
 def test_heavy_plain_boxes_never_nest_near_30_m_s():
     for speed in NEAR_30:
         _check(Run(_drop(speed, HEAVY)))

@@ -3,8 +3,9 @@
 The heavy blob has 100 times the stiffness too (the same shape under its own weight).
 It lands on the light one, crushes it for a moment and rolls off; the light blob must
 come back whole and nothing may end inside anything. The light blob's springs (k =
-600 N/m) cannot take 100 times its weight: without help it is crushed flat and turns
-inside out (strict xfail). With shape matching it comes back. Held in a channel so
+600 N/m) cannot take 100 times its weight: without help it is crushed flat (strict
+xfail); its default area floor keeps it from turning inside out, as it did before that
+floor, but not from ending folded. With shape matching it comes back. Held in a channel so
 that the heavy blob cannot roll off, the light one would have to carry the load for
 good: that is a crushing case (8).
 """
@@ -40,7 +41,11 @@ def test_a_heavy_blob_rolls_off_a_light_one():
 
 
 @pytest.mark.xfail(
-    strict=True, reason="a plain 1 kg ring blob under 100 kg is crushed flat and inverts"
+    strict=True,
+    reason="a 1 kg ring blob of springs alone under 100 kg is crushed flat: its default area "
+    "floor keeps it from turning inside out, but it ends folded at that floor (0.10 of its "
+    "area) and the floor's projection, fighting the load's contacts, adds 18 J (9.9 J "
+    "allowed): a floor guards against an impact, it does not carry a load",
 )
 def test_a_plain_light_blob_survives_a_heavy_one():
     _assert_light_blob_comes_back({})

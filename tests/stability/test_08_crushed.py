@@ -28,8 +28,9 @@ OVERLOAD = (
     "100 kg on a blob of shape stiffness 6000 N/m, which resists about 1.5 kN per m of "
     "compression (a 30 kg load dropped 5 cm stops 0.43 m down): the 100 kg load needs more "
     "than the blob's 1 m height, so it is crushed flat against the floor, and with no "
-    "self-contact its outline folds through itself and turns inside out (self-contact "
-    "alone squeezes it out past the load instead: docs/stability.md). (The 1:100 mass "
+    "self-contact its outline folds through itself, a point ending 0.17 m inside the load "
+    "(it turned inside out too, until every body had an area floor by default; "
+    "self-contact alone squeezes it out past the load instead: docs/stability.md). (The 1:100 mass "
     "ratio itself is carried: the same load on a blob stiff enough for it passes.)"
 )
 

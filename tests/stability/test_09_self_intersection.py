@@ -6,7 +6,9 @@ other and the rim crosses itself; then the forces stop. Recovery comes from shap
 matching (Mueller et al. 2005): every point is pulled toward the best-fit proper
 rotation of the rest shape, so a folded or mirrored rim is pulled back rather than held
 in a folded equilibrium of its springs; the area floor keeps the fold from turning the
-outline inside out meanwhile. A plain ring blob turns inside out (strict xfail).
+outline inside out meanwhile. A ring blob of springs alone turned inside out (a strict
+xfail) until every body had an area floor by default (a tenth of its rest area): with
+that floor alone it recovers too.
 """
 
 from __future__ import annotations
@@ -47,8 +49,5 @@ def test_a_folded_blob_with_shape_matching_recovers():
     _assert_recovered(_fold_and_release(PROTECTED))
 
 
-@pytest.mark.xfail(
-    strict=True, reason="without the area floor the fold turns the plain blob inside out"
-)
-def test_a_folded_plain_blob_recovers():
+def test_a_folded_blob_with_only_the_default_area_floor_recovers():
     _assert_recovered(_fold_and_release({}))

@@ -4,6 +4,8 @@ The gas law P = nRT / A has no bound as A -> 0; the pressure stage floors the ar
 `min_area_fraction` of the rest area, so no point's pressure force can exceed
 P_max L_max with P_max = nRT / A_min (L_max the longest adjacent edge). A balloon is
 squeezed to a few per cent of its area by strong forces toward its centre, then let go.
+Its area floor (on by default at a tenth of the rest area, which would stop the squeeze
+above the gas law's floor) is off, to reach the law's own bound.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from tests.stability.scenario import Run, scene
 BALLOON = {
     "name": "balloon", "builder": "pressure_ring", "center": [5.0, 2.0], "radius": 0.5,
     "points": 16, "mass": 0.5, "stiffness": 800.0, "damping": 1.0, "pressure": 40.0,
+    "area_floor": 0.0,
 }  # fmt: skip
 
 
