@@ -152,7 +152,9 @@ STAGE_SETS = (
     ("+ static contacts", ("gravity", "springs", "static_contacts")),
     ("+ friction", ("gravity", "springs", "static_contacts", "friction")),
     ("+ control (the env's)", ("gravity", "springs", "control", "static_contacts", "friction")),
-)
+    ("+ area floor (the default guard)",
+     ("gravity", "springs", "control", "area_floor", "static_contacts", "friction")),
+)  # fmt: skip
 
 
 def physics_by_stage(repeats: int, steps: int = 200) -> list[tuple[str, float]]:
