@@ -163,8 +163,9 @@ class Programs(NamedTuple):
     integrator: int
     contacts: np.ndarray
     travel: float
-    """m: in a scene with contacts, the most a point may move in one piece of a substep
-    (TRAVEL_FRACTION of the smallest body's size; see `travel_pieces`)."""
+    """m: in a scene with collisions (body or static contacts), the most a point may move
+    in one piece of a substep (TRAVEL_FRACTION of the smallest body's size; see
+    `travel_pieces`); inf without: nothing is cut."""
     hold: int
     """1 if the last substep's contacts push back inside the next one's force
     evaluations (`contacts.hold_contacts`), 0 if not (see `World`)."""
@@ -249,7 +250,7 @@ def _advance_world(w, programs, substeps, h, x, v, control, m, work) -> None:
         # through its system linearised at the substep's end), and a bouncy contact
         # returns that energy. So such a substep runs as several shorter ones.
         pieces = 1
-        if contacts.shape[0] > 0:
+        if programs.travel < np.inf:  # a scene with collisions
             pieces = travel_pieces(vw, h, programs.travel)
         piece = h / pieces
         for _ in range(pieces):
@@ -467,7 +468,9 @@ class World:
             forces=np.array([FORCE_STAGES[e] for e in force_names], dtype=np.int64),
             integrator=integrator_code(integrator),
             contacts=np.array([CONTACT_STAGES[e] for e in contact_names], dtype=np.int64),
-            travel=smallest_body_size(model) * TRAVEL_FRACTION,
+            travel=smallest_body_size(model) * TRAVEL_FRACTION
+            if {"body_contacts", "static_contacts"} & set(effects)
+            else np.inf,
             hold=int(contact_forces_predict_the_motion(model, layout, effects, integrator, h)),
         )
         self.stages: tuple[str, ...] = (*force_names, integrator, *contact_names)
