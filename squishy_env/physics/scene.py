@@ -820,7 +820,7 @@ def plain_bodies(spec: Mapping[str, Any]) -> dict[str, Any]:
     comparing what the recovery effects buy a scene (docs/stability.md)."""
     plain = dict(spec)
     plain["bodies"] = [
-        {**{k: v for k, v in body.items() if k != "shape_stiffness"}, "area_floor": 0.0}
+        {**{k: v for k, v in body.items() if k not in RECOVERY_EFFECTS}, "area_floor": 0.0}
         for body in spec["bodies"]
     ]
     if "effects" in spec:
