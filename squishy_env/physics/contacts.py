@@ -64,6 +64,13 @@ C_AX, C_AY, C_HOLD_N, C_HOLD_T, C_GAP = 8, 9, 10, 11, 12
 RECORD_FLOATS = 13
 HOLD_ITERATIONS = 4
 """Projected Gauss-Seidel sweeps over the held contacts per force evaluation."""
+RELAX_ROUNDS = 1
+"""Rounds of body and static contacts after the first, per substep, in a scene with
+both: each round finds what the others' corrections undid (a box pressed into the floor
+by a load, corner on corner), as Box2D's relax iterations revisit every contact; a
+round that finds nothing ends them. One: more rounds lift a 100 kg blob off a 1 kg one
+it crushes by position alone, 24 J at two rounds and 35 J at three of the 9.9 J
+tests/stability/test_07 allows (docs/contacts.md)."""
 HOLD_GAP = 2e-3
 """m: a contact of the last substep is held while its point is no farther than this
 outside the surface."""
@@ -537,7 +544,7 @@ def segment_box_overlaps(sx, sy, px, py, boxes, c) -> bool:
 @njit(cache=True, inline="always")  # a stage: see world.py
 def collide_static(
     x, x_start, v, v_start, m: Model, vertices, boxes, loop, start_loop, body_boxes, ints,
-    floats, count: int, h: float,
+    floats, count: int, h: float, first_round: bool,
 ) -> int:  # fmt: skip
     """Every point against every static collider its substep's path meets (interior
     points too, such as a ring blob's hub: a violent impact can drive them through).
@@ -547,7 +554,9 @@ def collide_static(
     if the point has already come out of the far side of a thin collider), and the
     point goes back onto that edge's line. A point inside with no entry (it started the
     substep inside) leaves by the closest edge, at most MAX_PUSH_OUT_SPEED * h per
-    substep. vertices (V, 2) and boxes (C, 4) are this world's placement of the colliders.
+    substep: in the `first_round` of the substep's contacts, not again in the relax
+    rounds (`relax_contacts`). vertices (V, 2) and boxes (C, 4) are this world's
+    placement of the colliders.
     """
     push_cap = MAX_PUSH_OUT_SPEED * h
     for body in range(m.body_point_ranges.shape[0]):
@@ -575,6 +584,8 @@ def collide_static(
                     if edge < 0:
                         continue
                     if depth > PUSH_OUT_FREE_DEPTH and point_in_polygon(sx, sy, polygon, n):
+                        if not first_round:
+                            continue  # it had its capped push this substep
                         depth = push_cap
                 restitution = max(m.body_restitution[body], m.static_restitution[c])
                 friction = np.sqrt(m.body_friction[body] * m.static_friction[c])
@@ -651,9 +662,26 @@ def point_on_edge(x: np.ndarray, p: int, q: int, s: float) -> tuple[float, float
 
 
 @njit(cache=True)
+def previous_contact_edge(m: Model, ints, p: int, q: int, t_start: int, n: int, previous: int):
+    """The edge (index into the target's outline of n points, from t_start) that point
+    (p, q) was in contact with at the end of the last substep (its `previous` records,
+    from row K on; the latest if several), or -1 if none was on this target."""
+    capacity = ints.shape[0] // 2
+    for c in range(capacity + previous - 1, capacity - 1, -1):
+        if ints[c, C_POINT] != p or ints[c, C_POINT_B] != q:
+            continue
+        i, j = ints[c, C_EDGE_A], ints[c, C_EDGE_B]
+        for k in range(n):
+            if m.outline_points[t_start + k] == i and m.outline_points[t_start + (k + 1) % n] == j:
+                return k
+    return -1
+
+
+@njit(cache=True)
 def collide_bodies(
-    x, x_start, v, v_start, m: Model, loop, start_loop, boxes, ints, floats, count: int, h: float
-) -> int:
+    x, x_start, v, v_start, m: Model, loop, start_loop, boxes, ints, floats, count: int, h: float,
+    previous: int, first_round: bool,
+) -> int:  # fmt: skip
     """Every outline point of one body against the outline of every other body
     whose box holds it, both ways round for each pair; then every outline edge's
     midpoint the same way.
@@ -662,8 +690,12 @@ def collide_bodies(
     the motion of the point and of the edge (`crossed_moving_edge`), not by the closest
     edge: a point that has passed the other body's midline is pushed back, not out of
     the far side. A point that crossed no edge (it started the substep inside) leaves by
-    `escape_edge`, by MAX_PUSH_OUT_SPEED * h per substep if it is deeper than
-    PUSH_OUT_FREE_DEPTH.
+    the edge it was in contact with at the end of the last substep, if it is at most
+    PUSH_OUT_FREE_DEPTH behind it (its push-out was undone by another contact: a corner
+    on a corner, whose way out is not the one `escape_edge` would pick), else by
+    `escape_edge`; by
+    MAX_PUSH_OUT_SPEED * h per substep if it is deeper than PUSH_OUT_FREE_DEPTH (in the
+    `first_round`; the relax rounds leave it alone).
 
     Edge midpoints catch an edge passing through an edge with all four ends outside
     (two equal boxes pushed together, whose corners slide past each other a fraction
@@ -715,10 +747,22 @@ def collide_bodies(
                             or point_in_polygon(x[q, 0], x[q, 1], loop, n)
                         ):
                             continue
-                        edge, t, depth, nx, ny = escape_edge(px, py, loop, n, ux, uy)
+                        edge = -1
+                        if started_inside:
+                            edge = previous_contact_edge(m, ints, p, q, t_start, n, previous)
+                            if edge >= 0:
+                                t, depth, nx, ny = edge_contact(px, py, loop, n, edge)
+                                # Not in front of it (inside by another edge) nor deep
+                                # (a deep overlap leaves by the way escape_edge picks).
+                                if not 0.0 <= depth <= PUSH_OUT_FREE_DEPTH:
+                                    edge = -1
+                        if edge < 0:
+                            edge, t, depth, nx, ny = escape_edge(px, py, loop, n, ux, uy)
                         if edge < 0:
                             continue
                         if started_inside and depth > PUSH_OUT_FREE_DEPTH:
+                            if not first_round:
+                                continue  # it had its capped push this substep
                             depth = push_cap
                     i = m.outline_points[t_start + edge]
                     j = m.outline_points[t_start + (edge + 1) % n]
@@ -1072,18 +1116,78 @@ def resolve_contacts(
         for k in range(RECORD_FLOATS):
             floats[capacity + c, k] = floats[c, k]
     count = 0
+    with_bodies = False
+    for stage in program:
+        if stage == BODY_CONTACTS:
+            with_bodies = True
     for stage in program:
         if stage == BODY_CONTACTS:
             count = collide_bodies(
-                x, x_start, v, v_start, m, loop, start_loop, body_boxes, ints, floats, count, h
-            )
+                x, x_start, v, v_start, m, loop, start_loop, body_boxes, ints, floats, count, h,
+                previous, True,
+            )  # fmt: skip
         elif stage == STATIC_CONTACTS:
             count = collide_static(
                 x, x_start, v, v_start, m, static_vertices, static_boxes, loop, start_loop,
-                body_boxes, ints, floats, count, h,
+                body_boxes, ints, floats, count, h, True,
             )  # fmt: skip
+            if with_bodies:  # the body stage ran before this one (CONTACT_STAGES' order)
+                count = relax_contacts(
+                    x, x_start, v, v_start, m, static_vertices, static_boxes, loop, start_loop,
+                    body_boxes, ints, floats, count, h, previous,
+                )  # fmt: skip
         elif stage == AREA_FLOOR:
             enforce_area_floors(x, v, m)
         elif stage == FRICTION:
             apply_friction(v, m.point_inverse_masses, ints, floats, count)
     return keep_touching_contacts(x, m.point_inverse_masses, ints, floats, count, previous)
+
+
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
+def relax_contacts(
+    x, x_start, v, v_start, m: Model, static_vertices, static_boxes, loop, start_loop,
+    body_boxes, ints, floats, count, h, previous,
+) -> int:  # fmt: skip
+    """Up to RELAX_ROUNDS more rounds of the body and then the static contacts; returns
+    the number of contacts recorded. A contact found again adds its impulse to its
+    first record (`merge_repeated_contacts`), so friction caps it at mu times the total."""
+    for _ in range(RELAX_ROUNDS):
+        first_new = count
+        count = collide_bodies(
+            x, x_start, v, v_start, m, loop, start_loop, body_boxes, ints, floats, count, h,
+            previous, False,
+        )  # fmt: skip
+        count = collide_static(
+            x, x_start, v, v_start, m, static_vertices, static_boxes, loop, start_loop,
+            body_boxes, ints, floats, count, h, False,
+        )  # fmt: skip
+        if count == first_new:
+            break
+        count = merge_repeated_contacts(ints, floats, first_new, count)
+    return count
+
+
+@njit(cache=True)
+def merge_repeated_contacts(ints, floats, first_new: int, count: int) -> int:
+    """Fold each record from `first_new` on that repeats an earlier one (`same_contact`)
+    into it: its impulse is added, its place and normal are the latest. Returns the new
+    count; the records that remain keep their order."""
+    kept = first_new
+    for c in range(first_new, count):
+        repeated = -1
+        for d in range(first_new):
+            if same_contact(ints, floats, c, d):
+                repeated = d
+                break
+        if repeated >= 0:
+            impulse = floats[repeated, C_IMPULSE] + floats[c, C_IMPULSE]
+            for k in range(RECORD_FLOATS):
+                floats[repeated, k] = floats[c, k]
+            floats[repeated, C_IMPULSE] = impulse
+            continue
+        for k in range(4):
+            ints[kept, k] = ints[c, k]
+        for k in range(RECORD_FLOATS):
+            floats[kept, k] = floats[c, k]
+        kept += 1
+    return kept
