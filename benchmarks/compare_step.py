@@ -1,6 +1,7 @@
 """What a change costs per step: two checkouts timed in one run, interleaved.
 
     python benchmarks/compare_step.py OLD_CHECKOUT NEW_CHECKOUT [--rounds 9] [--block 20000]
+        [--scene default]
 
 Each checkout runs in a process of its own (PYTHONPATH set to it, the same Python and
 packages), kept alive for the whole run, so that both have compiled (or loaded from
@@ -8,8 +9,10 @@ numba's cache) before timing starts. The runs then alternate, block by block, th
 swapped every round, so that the machine's drifting speed hits both alike; a block times
 `--block` calls of, in turn:
 
-- "env": `gym.make("SquishyDrop-v0").step` with random actions (resets not timed);
-- "physics": `World.step` of the default scene, one world, from its settled state.
+- "env": `gym.make("SquishyDrop-v0", scene=SCENE).step` with random actions (resets
+  not timed);
+- "physics": `World.step` of SCENE (`--scene`, the default scene unless given), one
+  world, from its settled state.
 
 Reported: each side's median microseconds per call over the rounds, and the median of
 the per-round ratios new / old (with their range), which is the figure to quote.
@@ -31,11 +34,11 @@ import gymnasium as gym
 import squishy_env
 from squishy_env.physics import load_scene
 
-block = int(sys.argv[1])
-env = gym.make("SquishyDrop-v0")
+block, scene = int(sys.argv[1]), sys.argv[2]
+env = gym.make("SquishyDrop-v0", scene=scene)
 actions = np.random.default_rng(0).uniform(-1, 1, (block, 2)).astype(np.float32)
 env.reset(seed=0)
-world = load_scene("default").build(1)
+world = load_scene(scene).build(1)
 state = world.initial_state()
 for _ in range(240):  # settle (and compile)
     world.step(state)
@@ -67,10 +70,10 @@ for line in sys.stdin:
 """
 
 
-def start(checkout: str, block: int) -> subprocess.Popen:
+def start(checkout: str, block: int, scene: str) -> subprocess.Popen:
     environment = {**os.environ, "PYTHONPATH": checkout}
     process = subprocess.Popen(
-        [sys.executable, "-c", CHILD, str(block)], stdin=subprocess.PIPE,
+        [sys.executable, "-c", CHILD, str(block), scene], stdin=subprocess.PIPE,
         stdout=subprocess.PIPE, text=True, env=environment, cwd=checkout,
     )  # fmt: skip
     print(f"{checkout}: {json.loads(process.stdout.readline())['ready']}", flush=True)
@@ -83,8 +86,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("new", help="checkout of the code after it")
     parser.add_argument("--rounds", type=int, default=9)
     parser.add_argument("--block", type=int, default=20_000, help="calls per block")
+    parser.add_argument("--scene", default="default", help="bundled scene name or YAML path")
     args = parser.parse_args(argv)
-    sides = {"old": start(args.old, args.block), "new": start(args.new, args.block)}
+    sides = {side: start(checkout, args.block, args.scene)
+             for side, checkout in (("old", args.old), ("new", args.new))}  # fmt: skip
     times: dict[str, dict[str, list[float]]] = {s: {"env": [], "physics": []} for s in sides}
     for r in range(args.rounds):
         for side in ("old", "new") if r % 2 == 0 else ("new", "old"):

@@ -174,6 +174,10 @@ class SquishyDropEnv(gym.Env):
       F15). The default squishy never comes near it: under random full-force actions
       (64 worlds x 20,000 steps, each action mode) the default env steps bitwise as
       before, so the README's results stand.
+    - v0, 2026-12-23: in a scene with several bodies, the body and static contacts run a
+      second round per substep (docs/contacts.md, the relax round): bundled `boxes` under
+      random agents 41 / 12 mm deep at most (102 / 130 before). The default scene has one
+      body: it steps bitwise as before (hashed, as above), so the README's results stand.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}
