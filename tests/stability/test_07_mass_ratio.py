@@ -44,8 +44,8 @@ def test_a_heavy_blob_rolls_off_a_light_one():
     strict=True,
     reason="a 1 kg ring blob of springs alone under 100 kg is crushed flat: its default area "
     "floor keeps it from turning inside out, but it ends folded at that floor (0.10 of its "
-    "area) and the floor's projection, fighting the load's contacts, adds 18 J (9.9 J "
-    "allowed): a floor guards against an impact, it does not carry a load",
+    "area): a floor guards against an impact, it does not carry a load (the energy bound "
+    "holds since the relax round of contacts: 0.002 J gained, 18 J before)",
 )
 def test_a_plain_light_blob_survives_a_heavy_one():
     _assert_light_blob_comes_back({})

@@ -28,9 +28,10 @@ OVERLOAD = (
     "100 kg on a blob of shape stiffness 6000 N/m, which resists about 1.5 kN per m of "
     "compression (a 30 kg load dropped 5 cm stops 0.43 m down): the 100 kg load needs more "
     "than the blob's 1 m height, so it is crushed flat against the floor, and with no "
-    "self-contact its outline folds through itself, a point ending 0.17 m inside the load "
-    "(it turned inside out too, until every body had an area floor by default; "
-    "self-contact alone squeezes it out past the load instead: docs/stability.md). (The 1:100 mass "
+    "self-contact its outline folds through itself and is squeezed up beside the load, its "
+    "top 0.24 m above the load's bottom (before the relax round of contacts a point ended "
+    "0.17 m inside the load; before every body had an area floor it turned inside out; "
+    "self-contact alone squeezes it out above the load: docs/stability.md). (The 1:100 mass "
     "ratio itself is carried: the same load on a blob stiff enough for it passes.)"
 )
 
