@@ -693,9 +693,8 @@ def collide_bodies(
     the edge it was in contact with at the end of the last substep, if it is at most
     PUSH_OUT_FREE_DEPTH behind it (its push-out was undone by another contact: a corner
     on a corner, whose way out is not the one `escape_edge` would pick), else by
-    `escape_edge`; by
-    MAX_PUSH_OUT_SPEED * h per substep if it is deeper than PUSH_OUT_FREE_DEPTH (in the
-    `first_round`; the relax rounds leave it alone).
+    `escape_edge`; by MAX_PUSH_OUT_SPEED * h per substep if it is deeper than
+    PUSH_OUT_FREE_DEPTH (in the `first_round`; the relax rounds leave it alone).
 
     Edge midpoints catch an edge passing through an edge with all four ends outside
     (two equal boxes pushed together, whose corners slide past each other a fraction
@@ -1050,6 +1049,15 @@ def same_contact(ints, floats, a, b) -> bool:
     return True
 
 
+@njit(cache=True, inline="always")
+def copy_record(ints, floats, source: int, destination: int) -> None:
+    """Copy contact record row `source` to row `destination`."""
+    for k in range(4):
+        ints[destination, k] = ints[source, k]
+    for k in range(RECORD_FLOATS):
+        floats[destination, k] = floats[source, k]
+
+
 @njit(cache=True)
 def keep_touching_contacts(x, w, ints, floats, count, previous) -> int:
     """Append the previous substep's contacts (rows from K on) that still touch and were
@@ -1066,10 +1074,7 @@ def keep_touching_contacts(x, w, ints, floats, count, previous) -> int:
                 break
         if found:
             continue
-        for k in range(4):
-            ints[count, k] = ints[c, k]
-        for k in range(RECORD_FLOATS):
-            floats[count, k] = floats[c, k]
+        copy_record(ints, floats, c, count)
         floats[count, C_IMPULSE] = 0.0
         refresh_record(x, w, ints, floats, count)
         floats[count, C_DEPTH] = -record_separation(x, ints, floats, count)
@@ -1111,10 +1116,7 @@ def resolve_contacts(
     velocities at the substep's start, `h` (s) is the substep."""
     capacity = ints.shape[0] // 2
     for c in range(previous):
-        for k in range(4):
-            ints[capacity + c, k] = ints[c, k]
-        for k in range(RECORD_FLOATS):
-            floats[capacity + c, k] = floats[c, k]
+        copy_record(ints, floats, c, capacity + c)
     count = 0
     with_bodies = False
     for stage in program:
@@ -1185,9 +1187,6 @@ def merge_repeated_contacts(ints, floats, first_new: int, count: int) -> int:
                 floats[repeated, k] = floats[c, k]
             floats[repeated, C_IMPULSE] = impulse
             continue
-        for k in range(4):
-            ints[kept, k] = ints[c, k]
-        for k in range(RECORD_FLOATS):
-            floats[kept, k] = floats[c, k]
+        copy_record(ints, floats, c, kept)
         kept += 1
     return kept
