@@ -28,6 +28,34 @@ def signed_area(loop: np.ndarray) -> float:
     return 0.5 * float(np.dot(x, np.roll(y, -1)) - np.dot(np.roll(x, -1), y))
 
 
+def element_triangles(shape: BodyShape) -> np.ndarray:
+    """The body's elements: every three points joined pairwise by its springs, as local
+    indices, counter-clockwise at rest, shape (t, 3), int64.
+
+    A body with points off its outline (a ring blob's hub) keeps only the triangles that
+    have one: a rim's chord triangles (i, i+1, i+2) are slivers that a dent or a flat
+    resting rim squashes without any fold. Collinear triples have no area and are left out.
+    An element turned inside out is a fold of the body (its outline crosses itself), which
+    the outline's area alone does not see; see `contacts.enforce_area_floors`.
+    """
+    joined = {(min(a, b), max(a, b)) for a, b in shape.springs.tolist()}
+    neighbours: dict[int, set[int]] = {}
+    for a, b in joined:
+        neighbours.setdefault(a, set()).add(b)
+        neighbours.setdefault(b, set()).add(a)
+    inner = set(range(len(shape.points))) - set(shape.outline.tolist())
+    scale = signed_area(shape.points[shape.outline])
+    triangles = []
+    for a, b in sorted(joined):
+        for c in sorted(neighbours[a] & neighbours[b]):
+            if c <= b or (inner and not inner & {a, b, c}):
+                continue
+            area = signed_area(shape.points[[a, b, c]])
+            if abs(area) > 1e-9 * abs(scale):
+                triangles.append((a, b, c) if area > 0 else (a, c, b))
+    return np.array(triangles, dtype=np.int64).reshape(-1, 3)
+
+
 def _loop_edges(n: int, start: int = 0) -> list[tuple[int, int]]:
     return [(start + i, start + (i + 1) % n) for i in range(n)]
 

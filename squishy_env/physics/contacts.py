@@ -33,7 +33,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from squishy_env.physics.forces import outline_area
+from squishy_env.physics.forces import loop_area
 from squishy_env.physics.model import Model
 
 BODY_CONTACTS, STATIC_CONTACTS, FRICTION, AREA_FLOOR = 0, 1, 2, 3
@@ -689,7 +689,12 @@ def collide_bodies(
     A point found inside leaves by the edge it crossed during the substep, found from
     the motion of the point and of the edge (`crossed_moving_edge`), not by the closest
     edge: a point that has passed the other body's midline is pushed back, not out of
-    the far side. A point that crossed no edge (it started the substep inside) leaves by
+    the far side. Unless that edge faces away from the point's own body (its normal
+    against the direction from the other body's centre to its own): a corner of a box
+    on a box, sliding over the other's corner, enters by the side edge next to it while
+    the other's corner enters it the same way, and the two pushes, along one normal,
+    undo each other (traced: 16 mm deep over 8 substeps); such a point leaves as one
+    that crossed nothing. A point that crossed no edge (it started the substep inside) leaves by
     the edge it was in contact with at the end of the last substep, if it is at most
     PUSH_OUT_FREE_DEPTH behind it (its push-out was undone by another contact: a corner
     on a corner, whose way out is not the one `escape_edge` would pick), else by
@@ -739,6 +744,8 @@ def collide_bodies(
                     started_inside, edge, t, depth, nx, ny = moving_edge_contact(
                         sx, sy, px, py, start_loop, loop, n
                     )
+                    if edge >= 0 and nx * ux + ny * uy < 0.0:
+                        edge = -1  # crossed an edge facing away from its own body
                     if edge < 0:
                         if midpoints and (
                             not started_inside
@@ -783,61 +790,78 @@ def collide_bodies(
 
 @njit(cache=True, inline="always")  # a stage: see world.py
 def enforce_area_floors(x: np.ndarray, v: np.ndarray, m: Model) -> None:
-    """Keep each body's outline area A at or above its floor (`body_area_floors`): a
-    one-sided constraint C = A - A_floor >= 0 on the outline points, like a contact.
+    """Keep each body's outline area, and then each of its elements' areas, at or above
+    its floor (`body_area_floors`, `element_area_floors`); see `lift_to_area_floor`.
 
-    With the area gradient g_i = dA/dx_i = (y_{i+1} - y_{i-1}, x_{i-1} - x_{i+1}) / 2,
-    a body below its floor is moved by dx_i = lam w_i g_i, lam = -C / sum w |g|^2 (one
-    linearised projection), and, if its area is still shrinking (dA/dt = sum g . v < 0),
-    receives the inelastic impulse that stops the shrinking, dv_i = mu w_i g_i. Both
-    sum to zero over the body and have no torque (the area does not change when the
-    body translates or rotates), so momentum and angular momentum are kept. A body
-    crushed flat so fast that its outline would fold onto itself stops at its floor
-    instead, and cannot turn inside out. The projection is linearised, and a body
-    collapsed nearly to a point has tiny gradients that would fling its points far: no
-    point moves farther than sqrt(A_floor) (the side of a square of the floor's area)
-    in one substep, and the floor is reached over a few substeps instead.
+    The outline floor keeps a crushed body from turning inside out; the element floors
+    keep it from folding: in a folded body (its outline crossing itself, a bow-tie) the
+    outline's area can stay above its floor while an element is inside out, and contacts
+    on a folded outline push points deeper, since its edges' normals then face inward.
     """
     for body in range(m.body_area_floors.shape[0]):
         floor = m.body_area_floors[body]
-        if floor <= 0.0:
-            continue
-        area = outline_area(x, m, body)
-        if not area < floor:  # at or above its floor, or not finite (reported, not fixed)
-            continue
-        start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
-        n = stop - start
-        denominator, rate, farthest = 0.0, 0.0, 0.0
-        for k in range(n):
-            i = m.outline_points[start + k]
-            after = m.outline_points[start + (k + 1) % n]
-            before = m.outline_points[start + (k + n - 1) % n]
-            gx = 0.5 * (x[after, 1] - x[before, 1])
-            gy = 0.5 * (x[before, 0] - x[after, 0])
-            g2 = gx * gx + gy * gy
-            denominator += m.point_inverse_masses[i] * g2
-            rate += gx * v[i, 0] + gy * v[i, 1]
-            farthest = max(farthest, m.point_inverse_masses[i] * np.sqrt(g2))
-        if denominator < 1e-300:
-            continue
-        lam = min((floor - area) / denominator, np.sqrt(floor) / farthest)
-        mu = -rate / denominator if rate < 0.0 else 0.0
-        # Gradients from the positions before the move, so the update is one projection.
-        first_x, first_y = x[m.outline_points[start], 0], x[m.outline_points[start], 1]
-        prev_x, prev_y = x[m.outline_points[stop - 1], 0], x[m.outline_points[stop - 1], 1]
-        for k in range(n):
-            i = m.outline_points[start + k]
-            after = m.outline_points[start + (k + 1) % n]
-            next_x = first_x if k == n - 1 else x[after, 0]
-            next_y = first_y if k == n - 1 else x[after, 1]
-            gx = 0.5 * (next_y - prev_y)
-            gy = 0.5 * (prev_x - next_x)
-            prev_x, prev_y = x[i, 0], x[i, 1]
-            w = m.point_inverse_masses[i]
-            x[i, 0] += lam * w * gx
-            x[i, 1] += lam * w * gy
-            v[i, 0] += mu * w * gx
-            v[i, 1] += mu * w * gy
+        if floor > 0.0:
+            start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
+            lift_to_area_floor(x, v, m.point_inverse_masses, m.outline_points[start:stop], floor)
+    for element in range(m.element_area_floors.shape[0]):
+        lift_to_area_floor(
+            x, v, m.point_inverse_masses, m.element_points[element], m.element_area_floors[element]
+        )
+
+
+@njit(cache=True, inline="always")
+def lift_to_area_floor(
+    x: np.ndarray, v: np.ndarray, inverse_masses: np.ndarray, loop: np.ndarray, floor: float
+) -> None:
+    """Keep the area A of the closed loop of points `loop` at or above `floor` (m^2): a
+    one-sided constraint C = A - floor >= 0 on its points, like a contact.
+
+    With the area gradient g_i = dA/dx_i = (y_{i+1} - y_{i-1}, x_{i-1} - x_{i+1}) / 2,
+    a loop below its floor is moved by dx_i = lam w_i g_i, lam = -C / sum w |g|^2 (one
+    linearised projection), and, if its area is still shrinking (dA/dt = sum g . v < 0),
+    receives the inelastic impulse that stops the shrinking, dv_i = mu w_i g_i. Both
+    sum to zero over the loop and have no torque (the area does not change when the
+    loop translates or rotates), so momentum and angular momentum are kept. A body
+    crushed flat so fast that its outline would fold onto itself stops at its floor
+    instead, and cannot turn inside out. The projection is linearised, and a loop
+    collapsed nearly to a point has tiny gradients that would fling its points far: no
+    point moves farther than sqrt(floor) (the side of a square of the floor's area)
+    in one substep, and the floor is reached over a few substeps instead.
+    """
+    area = loop_area(x, loop)
+    if not area < floor:  # at or above its floor, or not finite (reported, not fixed)
+        return
+    n = loop.shape[0]
+    denominator, rate, farthest = 0.0, 0.0, 0.0
+    for k in range(n):
+        i = loop[k]
+        after = loop[(k + 1) % n]
+        before = loop[(k + n - 1) % n]
+        gx = 0.5 * (x[after, 1] - x[before, 1])
+        gy = 0.5 * (x[before, 0] - x[after, 0])
+        g2 = gx * gx + gy * gy
+        denominator += inverse_masses[i] * g2
+        rate += gx * v[i, 0] + gy * v[i, 1]
+        farthest = max(farthest, inverse_masses[i] * np.sqrt(g2))
+    if denominator < 1e-300:
+        return
+    lam = min((floor - area) / denominator, np.sqrt(floor) / farthest)
+    mu = -rate / denominator if rate < 0.0 else 0.0
+    # Gradients from the positions before the move, so the update is one projection.
+    first_x, first_y = x[loop[0], 0], x[loop[0], 1]
+    prev_x, prev_y = x[loop[n - 1], 0], x[loop[n - 1], 1]
+    for k in range(n):
+        i = loop[k]
+        next_x = first_x if k == n - 1 else x[loop[k + 1], 0]
+        next_y = first_y if k == n - 1 else x[loop[k + 1], 1]
+        gx = 0.5 * (next_y - prev_y)
+        gy = 0.5 * (prev_x - next_x)
+        prev_x, prev_y = x[i, 0], x[i, 1]
+        w = inverse_masses[i]
+        x[i, 0] += lam * w * gx
+        x[i, 1] += lam * w * gy
+        v[i, 0] += mu * w * gx
+        v[i, 1] += mu * w * gy
 
 
 @njit(cache=True)

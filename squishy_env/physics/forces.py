@@ -65,11 +65,18 @@ def add_spring_forces(x: np.ndarray, v: np.ndarray, f: np.ndarray, m: Model) -> 
 def outline_area(x: np.ndarray, m: Model, body: int) -> float:
     """Signed area of a body's outline, m^2 (positive while counter-clockwise)."""
     start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
+    return loop_area(x, m.outline_points[start:stop])
+
+
+@njit(cache=True, inline="always")
+def loop_area(x: np.ndarray, loop: np.ndarray) -> float:
+    """Signed area of the closed loop of points `loop` (indices into x), m^2."""
+    n = loop.shape[0]
     twice_area = 0.0
-    for k in range(start, stop):
+    for k in range(n):
         # The next point without an integer modulo (dear in a loop this short).
-        i = m.outline_points[k]
-        j = m.outline_points[k + 1] if k + 1 < stop else m.outline_points[start]
+        i = loop[k]
+        j = loop[k + 1] if k + 1 < n else loop[0]
         twice_area += x[i, 0] * x[j, 1] - x[j, 0] * x[i, 1]
     return 0.5 * twice_area
 

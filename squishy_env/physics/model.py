@@ -17,7 +17,7 @@ import numpy as np
 
 class Model(NamedTuple):
     """Arrays that do not change while a world steps. P points, S springs, B bodies,
-    E outline entries, C static colliders, V static vertices."""
+    E outline entries, T elements, C static colliders, V static vertices."""
 
     point_inverse_masses: np.ndarray
     """1/kg, shape (P,), float64. 0 marks a pinned point."""
@@ -77,6 +77,12 @@ class Model(NamedTuple):
     """Non-dimensional, shape (B,): a body resting on static colliders resists turning
     with a torque of up to this times the sum over those contacts of normal force x
     lever arm from its centre of mass (see `contacts.hold_contacts`); 0 = none."""
+    element_points: np.ndarray = np.zeros((0, 3), dtype=np.int64)
+    """Point indices of each element, three points of one body joined pairwise by
+    springs, counter-clockwise at rest, shape (T, 3), int64 (`builders.element_triangles`)."""
+    element_area_floors: np.ndarray = np.zeros(0)
+    """m^2, shape (T,): the smallest signed area the "area_floor" stage lets an element
+    reach (`scene.ELEMENT_AREA_FLOOR` of its rest area); see `contacts.enforce_area_floors`."""
 
     @property
     def num_points(self) -> int:
@@ -134,7 +140,7 @@ def point_mass_model(
 
 
 _INDEX_FIELDS = {"spring_points", "body_point_ranges", "body_outline_ranges", "outline_points",
-                 "static_ranges"}  # fmt: skip
+                 "static_ranges", "element_points"}  # fmt: skip
 """The int64 fields of `Model`; every other array field is float64."""
 _SHAPES = {
     "point_inverse_masses": ("P",),
@@ -160,6 +166,8 @@ _SHAPES = {
     "body_area_floors": ("B",),
     "point_rest_offsets": ("P", 2),
     "body_rolling_resistance": ("B",),
+    "element_points": ("T", 3),
+    "element_area_floors": ("T",),
 }
 """The shape of each array field of `Model`, in the sizes its docstring names."""
 _MAY_BE_EMPTY = {"body_shape_stiffness", "body_area_floors", "point_rest_offsets",
@@ -167,7 +175,8 @@ _MAY_BE_EMPTY = {"body_shape_stiffness", "body_area_floors", "point_rest_offsets
 """The fields with defaults: empty in a model without shape matching, area floors or
 rolling resistance."""
 _SIZED_BY = {"P": "point_inverse_masses", "S": "spring_points", "B": "body_point_ranges",
-             "E": "outline_points", "C": "static_ranges", "V": "static_vertices"}  # fmt: skip
+             "E": "outline_points", "C": "static_ranges", "V": "static_vertices",
+             "T": "element_points"}  # fmt: skip
 
 
 def check_model(model: Model, layout: Layout) -> None:
@@ -195,7 +204,7 @@ def check_model(model: Model, layout: Layout) -> None:
                 f"{sizes}), got {getattr(model, name).shape}"
             )
     points = sizes["P"]
-    for name in ("spring_points", "outline_points"):
+    for name in ("spring_points", "outline_points", "element_points"):
         indices = getattr(model, name)
         if indices.size and not (indices.min() >= 0 and indices.max() < points):
             raise ValueError(

@@ -22,7 +22,7 @@ import numpy as np
 import yaml
 
 from squishy_env.physics import builders
-from squishy_env.physics.builders import BodyShape, signed_area
+from squishy_env.physics.builders import BodyShape, element_triangles, signed_area
 from squishy_env.physics.contacts import CONTACT_STAGES
 from squishy_env.physics.forces import FORCE_STAGES
 from squishy_env.physics.health import MAX_AUTO_SUBSTEPS, stable_substeps
@@ -38,6 +38,12 @@ DEFAULT_AREA_FLOOR = 0.1
 `area_floor`) unless the scene sets another: a guard on every body, so that a crushed
 one never turns inside out (the mirror image of a body satisfies all its springs); at
 a tenth of the rest area it never acts on a body its scene does not crush."""
+ELEMENT_AREA_FLOOR = 0.01
+"""Fraction of each element's rest area (`builders.element_triangles`) below which it is
+pushed back out, on every body with an area floor: a guard against folding (an element
+inside out), not a stiffness, so it is just above zero: at the body's own fraction
+(0.3 for the protected blob of tests/stability/test_09) its overlapping elements fought
+the forces that fold it and gained 2e4 J."""
 MIN_POINT_SEPARATION = 1e-6
 """m: two points of one body closer than this are coincident, a config error."""
 
@@ -391,8 +397,7 @@ def _body(where: str, spec: Mapping, index: int) -> dict:
         ),
         "area_floor": _number(
             f"{where}.area_floor", spec.get("area_floor", DEFAULT_AREA_FLOOR), low=0.0, high=0.9
-        )
-        * signed_area(shape.points[shape.outline]),
+        ),
         "rolling_resistance": _number(
             f"{where}.rolling_resistance",
             spec.get("rolling_resistance", DEFAULT_ROLLING_RESISTANCE),
@@ -637,6 +642,7 @@ class Scene:
         springs, rest, stiffness, damping = [], [], [], []
         rest_offsets = []
         point_ranges, outline_ranges, outline = [], [], []
+        area_floors, elements, element_floors = [], [], []
         offset = 0
         for body in self.bodies:
             shape: BodyShape = body["shape"]
@@ -658,6 +664,13 @@ class Scene:
             point_ranges.append((offset, offset + n))
             outline_ranges.append((len(outline), len(outline) + len(shape.outline)))
             outline.extend(shape.outline + offset)
+            area_floors.append(body["area_floor"] * signed_area(shape.points[shape.outline]))
+            if body["area_floor"] > 0:
+                triangles = element_triangles(shape)
+                elements.append(triangles + offset)
+                element_floors.extend(
+                    ELEMENT_AREA_FLOOR * signed_area(shape.points[t]) for t in triangles
+                )
             offset += n
         loops = [s["loop"] for s in self.statics]
         bounds = np.cumsum([0] + [len(loop) for loop in loops])
@@ -686,9 +699,11 @@ class Scene:
             drag=self.drag,
             restitution_threshold=self.restitution_threshold,
             body_shape_stiffness=np.array([b["shape_stiffness"] for b in self.bodies]),
-            body_area_floors=np.array([b["area_floor"] for b in self.bodies]),
+            body_area_floors=np.array(area_floors),
             point_rest_offsets=np.concatenate(rest_offsets),
             body_rolling_resistance=np.array([b["rolling_resistance"] for b in self.bodies]),
+            element_points=np.concatenate([np.zeros((0, 3), dtype=np.int64), *elements]),
+            element_area_floors=np.array(element_floors, dtype=np.float64),
         )
         layout = Layout(
             body_names=tuple(b["name"] for b in self.bodies),

@@ -336,6 +336,8 @@ def _unpacked_model(floats, ints, table) -> Model:
         _vector(floats, table, MODEL_ROW + 22),  # body_area_floors
         _array2(floats, table, MODEL_ROW + 23),  # point_rest_offsets
         _vector(floats, table, MODEL_ROW + 24),  # body_rolling_resistance
+        _array2(ints, table, MODEL_ROW + 25),  # element_points
+        _vector(floats, table, MODEL_ROW + 26),  # element_area_floors
     )
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from squishy_env.physics import load_scene
+from squishy_env.physics.builders import signed_area
 from squishy_env.physics.scene import plain_bodies
 from squishy_env.task import PAD_WIDTH, DropTask, TaskConfig
 from tests.envs.conftest import (
@@ -248,21 +249,44 @@ def test_non_finite_position_is_unstable(make_env):
     assert terminated and info["physics_unstable"] and env.observation_space.contains(obs)
 
 
-@pytest.mark.parametrize(("boxes", "body"), [(False, 0), (True, 0), (True, 3)])
-def test_a_body_turned_inside_out_is_unstable(make_env, boxes, body):
-    # The squishy or any other body: a mirrored outline is a world gone wrong either way.
-    # The boxes plain: the bundled boxes' shape matching turns a mirrored box back.
-    env = make_env(scene=plain_bodies(load_scene("boxes").spec) if boxes else "default")
+def _mirrored(env, body: int):
+    """`env` reset and stepped once, with `body` then mirrored in place: the same
+    points, inside out (the seed demo's defect)."""
     env.reset(seed=0)
     task = env.unwrapped.task
-    obs, _, terminated, _, info = env.step(np.zeros(2, np.float32))
+    _, _, terminated, _, info = env.step(np.zeros(2, np.float32))
     assert not terminated and not info["physics_unstable"]
     a, b = task.world.model.body_point_ranges[body]
     x = task.state.positions[0, a:b]
-    x[:, 0] = 2.0 * x[:, 0].mean() - x[:, 0]  # mirrored in place: same points, inside out
+    x[:, 0] = 2.0 * x[:, 0].mean() - x[:, 0]
+    return task
+
+
+@pytest.mark.parametrize(("scene", "body"), [("default", 0), ("boxes", 0), ("boxes", 3)])
+def test_a_body_turned_inside_out_is_unstable(make_env, scene, body):
+    # The squishy or any other body: a mirrored outline is a world gone wrong either way.
+    # The bodies plain: their area floors (and the boxes' shape matching) turn it back.
+    env = make_env(scene=plain_bodies(load_scene(scene).spec))
+    _mirrored(env, body)
     obs, reward, terminated, _, info = env.step(np.zeros(2, np.float32))
     assert terminated and info["physics_unstable"] and reward == -5.0
     assert env.observation_space.contains(obs)
+
+
+def test_the_default_floors_turn_a_mirrored_squishy_back(make_env):
+    # Every element of the mirrored squishy is inside out, each below its floor: the
+    # floors lift them back, and the springs, no longer at a mirrored rest, restore it.
+    env = make_env()
+    task = _mirrored(env, 0)
+    model = task.world.model
+    for _ in range(60):  # 1 s
+        _, _, terminated, _, info = env.step(np.zeros(2, np.float32))
+        assert not terminated and not info["physics_unstable"]
+    x = task.state.positions[0]
+    rest = signed_area(task.world.layout.initial_positions[model.outline_points])
+    assert signed_area(x[model.outline_points]) == pytest.approx(rest, rel=0.02)
+    elements = np.array([signed_area(x[t]) for t in model.element_points])
+    assert (elements > model.element_area_floors).all()
 
 
 def test_unstable_world_in_a_vector_env_leaves_the_others_alone(make_vec):

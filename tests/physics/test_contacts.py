@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from matplotlib.path import Path
 
-from squishy_env.physics import contacts
+from squishy_env.physics import builders, contacts
 from squishy_env.physics.contacts import CONTACT_SKIN
 from tests.physics import helpers as H
 
@@ -478,3 +478,39 @@ def test_restitution_does_not_depend_on_where_the_edge_is_hit(t, restitution):
     if restitution == 1.0:
         ke0 = 0.5 * model.point_masses @ (v0**2).sum(axis=1)
         assert H.kinetic_energy(model, state.velocities)[0] == pytest.approx(ke0, rel=1e-12)
+
+
+def test_elements_are_the_triangles_the_springs_close():
+    box = builders.rectangle(np.zeros(2), np.array([1.0, 0.5]))
+    corners = builders.element_triangles(box)
+    assert sorted(map(sorted, corners.tolist())) == [[0, 1, 2], [0, 1, 3], [0, 2, 3], [1, 2, 3]]
+    assert all(builders.signed_area(box.points[t]) == pytest.approx(0.25) for t in corners)
+    # A ring blob keeps the triangles with its hub (point n): (hub, i, i+1), (hub, i, i+2).
+    ring = builders.ring_blob(np.zeros(2), 1.0, 12)
+    spokes = builders.element_triangles(ring)
+    assert len(spokes) == 24 and (spokes == 12).any(axis=1).all()
+    assert all(builders.signed_area(ring.points[t]) > 0 for t in spokes)
+    assert builders.element_triangles(builders.pressure_ring(np.zeros(2), 1.0, 12)).size == 0
+
+
+def test_an_element_floor_unfolds_a_corner_the_outline_floor_does_not_see():
+    # A 1 m box with nothing but the area floor, its corner 2 pushed across the diagonal
+    # (1, 3): a dart whose outline keeps a quarter of its area (above the 0.1 floor) while
+    # the element (1, 2, 3) is inside out.
+    spec = H.scene([H.rectangle("box", (0.5, 0.5), (1.0, 1.0), area_floor=0.1)])
+    world = H.build({**spec, "effects": ["area_floor"]})
+    state = world.initial_state()
+    state.positions[0, 2] = [0.2, 0.3]
+    m = world.model
+
+    def areas(x: np.ndarray) -> np.ndarray:
+        return np.array([builders.signed_area(x[t]) for t in m.element_points])
+
+    assert builders.signed_area(state.positions[0, m.outline_points]) == pytest.approx(0.25)
+    assert areas(state.positions[0]).min() == pytest.approx(-0.25)
+    centre = state.positions[0].mean(axis=0)
+    world.step(state)
+    x = state.positions[0]
+    assert (areas(x) >= m.element_area_floors - 1e-12).all()
+    np.testing.assert_allclose(x.mean(axis=0), centre, atol=1e-12)  # no net push
+    np.testing.assert_allclose(state.velocities[0], 0.0, atol=1e-12)  # nothing was moving

@@ -9,11 +9,12 @@ through nor slips between two of them.
 The default body survives 30 m/s impacts straight down as it is, at 8 substeps and at
 16. At 100 m/s it is crushed flat: into the floor it came through at 8 substeps by luck
 and, at 12, 16 or 24, turned inside out until every body had an area floor by default
-(a tenth of its rest area); now there, into the thin platform, and obliquely at 30 m/s,
-it keeps a local fold of its rim (a folded rim is an equilibrium of its springs):
-strict xfails; it still never tunnels, stays finite and gains no energy (a test with
-the inversion check off). The recovery effects (an area floor against flattening, shape matching
-to restore the shape) make it survive every case, at 8 substeps and at 24.
+(a tenth of its rest area), and then, there, into the thin platform, and obliquely at 30
+m/s, kept a local fold of its rim (a folded rim is an equilibrium of its springs: strict
+xfails) until each of its elements (the triangles of its springs) had a floor too
+(`scene.ELEMENT_AREA_FLOOR`): now it comes back whole from every case. The recovery
+effects (a higher area floor against flattening, shape matching to restore the shape)
+make it survive every case too, at 8 substeps and at 24.
 """
 
 from __future__ import annotations
@@ -63,37 +64,18 @@ def _run_and_check(run: Run, target: str) -> None:
     run.assert_at_rest_and_clean()
 
 
-FOLDS = (
-    "a ring blob of springs alone keeps a local fold of its rim after this impact: the "
-    "folded rim is an equilibrium of its springs, and only shape matching undoes it (the "
-    "protected blob passes); its default area floor keeps it from turning inside out"
-)
-
-
 @pytest.mark.parametrize("substeps", [8, 16])
 @pytest.mark.parametrize("target", ["floor", "platform"])
 def test_a_30_m_s_impact_straight_down_leaves_the_default_body_whole(target, substeps):
     _run_and_check(Run(_impact(30.0, target, 0.0, substeps)), target)
 
 
-@pytest.mark.xfail(strict=True, reason=FOLDS)
 def test_a_100_m_s_impact_into_the_floor_leaves_the_default_body_whole():
     _run_and_check(Run(_impact(100.0, "floor", 0.0, 16)), "floor")
 
 
-@pytest.mark.xfail(strict=True, reason=FOLDS)
 def test_a_100_m_s_impact_into_the_platform_leaves_the_default_body_whole():
     _run_and_check(Run(_impact(100.0, "platform", 0.0)), "platform")
-
-
-@pytest.mark.parametrize(("target", "substeps"), [("floor", 16), ("platform", 8)])
-def test_a_100_m_s_impact_never_tunnels_the_default_body(target, substeps):
-    # Crushed, the plain body keeps a fold (the strict xfails above), so its
-    # inversion is not checked here; but no point goes into or through the platform or
-    # the floor, the state stays finite and the energy bounded.
-    run = Run(_impact(100.0, target, 0.0, substeps), check_inversion=False)
-    _fly(run, target)
-    run.assert_energy_bounded()
 
 
 @pytest.mark.parametrize("angle", [0.0, 0.3])
@@ -108,6 +90,5 @@ def test_a_100_m_s_impact_leaves_a_protected_body_whole_at_finer_substeps(target
     _run_and_check(Run(_impact(100.0, target, 0.0, 24, **PROTECTED)), target)
 
 
-@pytest.mark.xfail(strict=True, reason=FOLDS)
-def test_an_oblique_30_m_s_impact_folds_the_plain_body():
+def test_an_oblique_30_m_s_impact_leaves_the_default_body_whole():
     _run_and_check(Run(_impact(30.0, "floor", 0.3)), "floor")

@@ -3,16 +3,15 @@
 The heavy blob has 100 times the stiffness too (the same shape under its own weight).
 It lands on the light one, crushes it for a moment and rolls off; the light blob must
 come back whole and nothing may end inside anything. The light blob's springs (k =
-600 N/m) cannot take 100 times its weight: without help it is crushed flat (strict
-xfail); its default area floor keeps it from turning inside out, as it did before that
-floor, but not from ending folded. With shape matching it comes back. Held in a channel so
+600 N/m) cannot take 100 times its weight: it is crushed flat. It turned inside out until
+every body had an area floor by default, and then ended folded (a strict xfail) until
+each of its elements (the triangles of its springs) had a floor too: now it comes back
+with its default floors alone, and with shape matching. Held in a channel so
 that the heavy blob cannot roll off, the light one would have to carry the load for
 good: that is a crushing case (8).
 """
 
 from __future__ import annotations
-
-import pytest
 
 from tests.stability.scenario import Run, blob, scene
 
@@ -40,12 +39,5 @@ def test_a_heavy_blob_rolls_off_a_light_one():
     _assert_light_blob_comes_back({"shape_stiffness": 6000.0})
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a 1 kg ring blob of springs alone under 100 kg is crushed flat: its default area "
-    "floor keeps it from turning inside out, but it ends folded at that floor (0.10 of its "
-    "area): a floor guards against an impact, it does not carry a load (the energy bound "
-    "holds since the relax round of contacts: 0.002 J gained, 18 J before)",
-)
-def test_a_plain_light_blob_survives_a_heavy_one():
+def test_a_light_blob_with_only_its_default_floors_survives_a_heavy_one():
     _assert_light_blob_comes_back({})

@@ -27,11 +27,12 @@ SLOT = [slab("left", (4.2, 2.0), (0.5, 4.0)), slab("right", (5.8, 2.0), (0.5, 4.
 OVERLOAD = (
     "100 kg on a blob of shape stiffness 6000 N/m, which resists about 1.5 kN per m of "
     "compression (a 30 kg load dropped 5 cm stops 0.43 m down): the 100 kg load needs more "
-    "than the blob's 1 m height, so it is crushed flat against the floor, and with no "
-    "self-contact its outline folds through itself and is squeezed up beside the load, its "
-    "top 0.24 m above the load's bottom (before the relax round of contacts a point ended "
+    "than the blob's 1 m height, so it is crushed flat against the floor and squeezed up "
+    "beside the load, its top 0.19 m above the load's bottom, and its element floors, "
+    "fighting the load's contacts, gain 35 J (10.3 J allowed). Before the element floors "
+    "its outline folded through itself; before the relax round of contacts a point ended "
     "0.17 m inside the load; before every body had an area floor it turned inside out; "
-    "self-contact alone squeezes it out above the load: docs/stability.md). (The 1:100 mass "
+    "self-contact alone squeezes it out above the load: docs/stability.md. (The 1:100 mass "
     "ratio itself is carried: the same load on a blob stiff enough for it passes.)"
 )
 
