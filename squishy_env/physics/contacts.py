@@ -804,9 +804,18 @@ def enforce_area_floors(x: np.ndarray, v: np.ndarray, m: Model) -> None:
             start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
             lift_to_area_floor(x, v, m.point_inverse_masses, m.outline_points[start:stop], floor)
     for element in range(m.element_area_floors.shape[0]):
-        lift_to_area_floor(
-            x, v, m.point_inverse_masses, m.element_points[element], m.element_area_floors[element]
+        # Most elements are far above their floor: a cross product, not the general loop,
+        # tells (the default squishy's 48 elements are tested every substep).
+        a, b, c = (
+            m.element_points[element, 0],
+            m.element_points[element, 1],
+            m.element_points[element, 2],
         )
+        ux, uy = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1]
+        wx, wy = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1]
+        floor = m.element_area_floors[element]
+        if 0.5 * (ux * wy - wx * uy) < floor:
+            lift_to_area_floor(x, v, m.point_inverse_masses, m.element_points[element], floor)
 
 
 @njit(cache=True, inline="always")
