@@ -178,6 +178,13 @@ class SquishyDropEnv(gym.Env):
       second round per substep (docs/contacts.md, the relax round): bundled `boxes` under
       random agents 41 / 12 mm deep at most (102 / 130 before). The default scene has one
       body: it steps bitwise as before (hashed, as above), so the README's results stand.
+    - v0, 2026-12-24: every body with an area floor keeps each of its elements (the
+      triangles of its springs: the squishy's hub triangles) above 1% of its rest area,
+      so a squashed body cannot fold (docs/contacts.md); body contacts no longer take a
+      crossed edge that faces away from the point's own body. The default squishy's
+      hardest squashes now meet that floor (under random full-force actions its
+      trajectories differ from before): the README's results were re-measured; task,
+      spaces and reward unchanged.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}
