@@ -185,6 +185,10 @@ class SquishyDropEnv(gym.Env):
       hardest squashes now meet that floor (under random full-force actions its
       trajectories differ from before): the README's results were re-measured; task,
       spaces and reward unchanged.
+    - v0, 2026-12-24 (later): a static collider's corner that a body's edge swept over
+      holds that edge even if it ends outside the body (docs/contacts.md): bundled
+      `boxes` under random agents 1 mm deep at most (11 before). The default scene steps
+      bitwise as before (hashed, as above), so the README's results stand.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}

@@ -613,7 +613,12 @@ def collide_static_vertices(
     corner that slips between two outline points is caught here (points against
     polygons alone would let a body be impaled on it). The body's edge leaves the
     vertex by the edge that swept over it during the substep (`crossed_moving_edge`
-    with the vertex at rest), else by the closest one."""
+    with the vertex at rest), else by the closest one. A vertex an edge swept over is
+    held by that edge even if it is outside the body at the end: the body's corner at
+    that edge's end, pushed back out of the collider's side, can leave the vertex just
+    outside the next edge while the swept edge runs through the collider with no
+    vertex of either inside the other (traced in `boxes`: a box tipping off a pad's end
+    then sank 11 mm into it, the deepest random agents reached there)."""
     compute_body_boxes(x, m, body_boxes)
     for body in range(m.body_outline_ranges.shape[0]):
         t_start = m.body_outline_ranges[body, 0]
@@ -629,10 +634,10 @@ def collide_static_vertices(
                 if n == 0:
                     n = gather_outline(x, m, body, loop)
                     gather_outline(x_start, m, body, start_loop)
-                if not point_in_polygon(vx, vy, loop, n):
-                    continue
                 _, edge, t, depth, nx, ny = moving_edge_contact(vx, vy, vx, vy, start_loop, loop, n)
                 if edge < 0:
+                    if not point_in_polygon(vx, vy, loop, n):
+                        continue
                     edge, t, depth, nx, ny = closest_edge(vx, vy, loop, n)
                     if edge < 0:
                         continue

@@ -353,6 +353,37 @@ def test_an_edge_through_an_edge_is_pushed_back():
     np.testing.assert_allclose(v[:, 1], 0.0, atol=1e-12)
 
 
+def test_a_static_corner_an_edge_sweeps_over_next_to_its_end_holds_the_edge():
+    """A sheared box (its bottom edge falling 0.1 rad to the right, its right edge
+    leaning 0.1 rad left: a soft box tipping off a pad's end in the `boxes` scene),
+    moving down and left, whose lowest corner passes just right of the pad's top corner
+    and enters the pad through its side, which pushes it back out: after the substep
+    the pad's corner lies outside the box (right of its side edge) and no box corner is
+    inside the pad, yet the box's bottom edge has swept over the pad's corner and runs
+    15 mm deep through the pad. The corner crossed that edge (`crossed_moving_edge`),
+    so it holds the edge up."""
+    tilt, corner = 0.1, np.array([1.005, 0.105])
+    along, up = np.array([np.cos(tilt), -np.sin(tilt)]), np.array([-np.sin(tilt), np.cos(tilt)])
+    box = [corner - 0.6 * along, corner, corner + 0.4 * up, corner - 0.6 * along + 0.4 * up]
+    spec = H.scene(
+        [H.polygon("box", box, mass=1.0, velocity=[-1.0, -2.0], restitution=0.0)],
+        statics=[{"name": "pad", "box": {"center": [0.5, 0.05], "size": [1.0, 0.1]}}],
+        effects=["static_contacts"],
+        dt=0.01,
+        substeps=1,
+    )
+    world = H.build(spec)
+    state = world.initial_state()
+    world.step(state)
+    x = state.positions[0, H.outline_of(world, "box")]
+    left, right = x[0], x[1]
+    assert right[0] > 1.0  # out of the pad's side
+    normal = np.array([right[1] - left[1], left[0] - right[0]]) / np.linalg.norm(right - left)
+    # The pad's corner is in front of the bottom edge (outside the box), as the contact
+    # stage leaves a point: CONTACT_SKIN out. (Before: 15 mm behind it.)
+    assert np.dot(np.array([1.0, 0.1]) - left, normal) == pytest.approx(CONTACT_SKIN, abs=1e-9)
+
+
 @pytest.mark.parametrize("t", TS)
 def test_resolve_contact_slow_approach_does_not_bounce(t):
     rng = np.random.default_rng(14)
