@@ -130,8 +130,8 @@ class SquishyDropEnv(gym.Env):
     `info`: `is_success` (settled on the pad with a touchdown speed of at most
     2 m/s), `landing_error` (m, centroid to pad centre), `impact_speed` (m/s, centroid
     speed at first touchdown), `touched_down`, `peak_strain` (largest relative spring
-    stretch so far), `physics_unstable` and `max_penetration` (m, the deepest any point
-    is inside a collider or another body after the step).
+    stretch so far), `physics_unstable` and `max_penetration` (m, the deepest any outline
+    point or edge midpoint is inside a collider or another body after the step).
 
     ## Arguments
 

@@ -32,6 +32,7 @@ from squishy_env.physics.contacts import (
     in_box,
     no_held_contacts,
     point_in_polygon,
+    point_on_edge,
 )
 from squishy_env.physics.forces import SPRINGS, best_fit_frame, goal_offset, outline_area
 from squishy_env.physics.integrators import INTEGRATORS, SCRATCH_SLOTS, integrate
@@ -283,13 +284,24 @@ def depth_inside(px: float, py: float, loop: np.ndarray, n: int) -> float:
     return distance if edge >= 0 else 0.0
 
 
+@njit(cache=True, inline="always")
+def on_outline_edge(x, m: Model, first: int, stop: int, k: int, s: float) -> tuple[float, float]:
+    """m: the point at fraction s of edge k of the outline m.outline_points[first:stop],
+    from its outline point k to the next (s = 0: that outline point itself)."""
+    p = m.outline_points[k]
+    q = m.outline_points[first + (k + 1 - first) % (stop - first)]
+    return point_on_edge(x, p, q, s)
+
+
 @njit(cache=True)
 def world_penetration(x, m: Model, static_vertices, static_boxes, loop, boxes) -> float:
-    """m: the deepest any outline point of one world lies inside a static collider or
-    another body, or any static collider's vertex inside a body (its distance to that
-    polygon's closest edge); 0 if none is inside. x (P, 2) is the world's positions,
-    static_vertices (V, 2) and static_boxes (C, 4) its colliders, loop (>= E_max, 2)
-    and boxes (B, 4) work space."""
+    """m: the deepest any outline point or outline edge's midpoint of one world lies
+    inside a static collider or another body, or any static collider's vertex inside a
+    body (its distance to that polygon's closest edge); 0 if none is inside. The
+    midpoints see an edge run through a corner with no vertex of either inside the
+    other, as the body contacts do. x (P, 2) is the world's positions, static_vertices
+    (V, 2) and static_boxes (C, 4) its colliders, loop (>= E_max, 2) and boxes (B, 4)
+    work space."""
     num_bodies = m.body_outline_ranges.shape[0]
     depth = 0.0
     compute_body_boxes(x, m, boxes)
@@ -302,9 +314,10 @@ def world_penetration(x, m: Model, static_vertices, static_boxes, loop, boxes) -
             poly = static_vertices[m.static_ranges[c, 0] : m.static_ranges[c, 1]]
             corners = poly.shape[0]
             for k in range(first, stop):
-                px, py = x[m.outline_points[k], 0], x[m.outline_points[k], 1]
-                if in_box(px, py, static_boxes, c):
-                    depth = max(depth, depth_inside(px, py, poly, corners))
+                for s in (0.0, 0.5):
+                    px, py = on_outline_edge(x, m, first, stop, k, s)
+                    if in_box(px, py, static_boxes, c):
+                        depth = max(depth, depth_inside(px, py, poly, corners))
             # Static corners inside the body (a body impaled on a thin collider).
             for q in range(corners):
                 vx, vy = poly[q, 0], poly[q, 1]
@@ -318,9 +331,10 @@ def world_penetration(x, m: Model, static_vertices, static_boxes, loop, boxes) -
                 continue
             n = gather_outline(x, m, target, loop)
             for k in range(first, stop):
-                px, py = x[m.outline_points[k], 0], x[m.outline_points[k], 1]
-                if in_box(px, py, boxes, target):
-                    depth = max(depth, depth_inside(px, py, loop, n))
+                for s in (0.0, 0.5):
+                    px, py = on_outline_edge(x, m, first, stop, k, s)
+                    if in_box(px, py, boxes, target):
+                        depth = max(depth, depth_inside(px, py, loop, n))
     return depth
 
 

@@ -591,8 +591,9 @@ class World:
         """Health figures of every world, (worlds,) arrays, reported rather than printed:
 
         - "finite": every position and velocity is finite;
-        - "max_penetration": m, the deepest any outline point lies inside a static
-          collider or another body (0 for a non-finite world);
+        - "max_penetration": m, the deepest any outline point or edge midpoint lies
+          inside a static collider or another body, or a static corner inside a body
+          (`health.world_penetration`; 0 for a non-finite world);
         - "inverted_bodies": how many bodies have an outline of signed area <= 0;
         - "unstable": not finite, or some body inverted.
         """

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import squishy_env  # noqa: F401
-from tests.stability.scenario import Run, blob, scene
+from tests.stability.scenario import Run, blob, box, scene, slab
 
 
 def test_health_reports_penetration_inversion_and_non_finite_state_per_world():
@@ -39,6 +39,23 @@ def test_a_static_corner_inside_a_body_counts_as_penetration():
     run.state.positions[..., 1] -= 2.0  # onto the peg: a scene may not start it there
     # The peg's top corners (y = 1.65) are 0.15 m inside the blob's bottom (y = 1.5).
     assert run.world.health(run.state)["max_penetration"][0] > 0.1
+
+
+@pytest.mark.parametrize("crossed", ["static", "body"])
+def test_an_edge_through_an_edge_with_no_vertex_inside_counts_as_penetration(crossed):
+    # A plus sign: a 0.1 x 1 m upright box across a 1 x 0.1 m bar (a static slab or a
+    # body). No vertex of either is inside the other; the upright's side edges run
+    # through the bar, their midpoints 0.05 m inside it (and the bar's long edges' 0.05
+    # m inside the upright).
+    upright = box("upright", (5.0, 5.0), (0.1, 1.0))
+    bar = {"center": (5.0, 3.0), "size": (1.0, 0.1)}
+    if crossed == "static":
+        spec = scene([upright], statics=[slab("bar", bar["center"], bar["size"])])
+    else:
+        spec = scene([upright, box("bar", bar["center"], bar["size"])])
+    run = Run(spec)
+    run.state.positions[:, :4, 1] -= 2.0  # the upright onto the bar (not a legal start)
+    assert run.world.health(run.state)["max_penetration"][0] == pytest.approx(0.05)
 
 
 def test_the_step_records_the_penetration_it_leaves(capfd):
