@@ -382,6 +382,12 @@ def cross(ax: float, ay: float, bx: float, by: float) -> float:
     return ax * by - ay * bx
 
 
+@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
+def next_outline_point(m: Model, first: int, stop: int, k: int) -> int:
+    """The point after outline point k on the outline m.outline_points[first:stop]."""
+    return m.outline_points[first + (k + 1 - first) % (stop - first)]
+
+
 @njit(cache=True)
 def entry_edge(sx: float, sy: float, px: float, py: float, loop: np.ndarray, n: int):
     """The edge of the fixed loop `loop[:n]` through which the segment from (sx, sy)
@@ -555,7 +561,7 @@ def collide_static(
     point goes back onto that edge's line. A point inside with no entry (it started the
     substep inside) leaves by the closest edge, at most MAX_PUSH_OUT_SPEED * h per
     substep: in the `first_round` of the substep's contacts, not again in the relax
-    rounds (`relax_contacts`). vertices (V, 2) and boxes (C, 4) are this world's
+    rounds (`resolve_contacts`). vertices (V, 2) and boxes (C, 4) are this world's
     placement of the colliders.
     """
     push_cap = MAX_PUSH_OUT_SPEED * h
@@ -735,11 +741,7 @@ def collide_bodies(
                 first, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
                 for k in range(first, stop):
                     p = m.outline_points[k]
-                    q = (
-                        m.outline_points[first + (k + 1 - first) % (stop - first)]
-                        if midpoints
-                        else -1
-                    )
+                    q = next_outline_point(m, first, stop, k) if midpoints else -1
                     px, py = point_on_edge(x, p, q, s)
                     if not in_box(px, py, boxes, target):
                         continue
@@ -807,23 +809,27 @@ def enforce_area_floors(x: np.ndarray, v: np.ndarray, m: Model) -> None:
         floor = m.body_area_floors[body]
         if floor > 0.0:
             start, stop = m.body_outline_ranges[body, 0], m.body_outline_ranges[body, 1]
-            lift_to_area_floor(x, v, m.point_inverse_masses, m.outline_points[start:stop], floor)
+            outline = m.outline_points[start:stop]
+            if loop_area(x, outline) < floor:
+                lift_to_area_floor(x, v, m.point_inverse_masses, outline, floor)
     for element in range(m.element_area_floors.shape[0]):
         # Most elements are far above their floor: a cross product, not the general loop,
-        # tells (the default squishy's 48 elements are tested every substep).
+        # tells (the default squishy's 48 elements are tested every substep). The lift
+        # is called, not inlined, as it is rare: a cold start compiles each inlined copy.
         a, b, c = (
             m.element_points[element, 0],
             m.element_points[element, 1],
             m.element_points[element, 2],
         )
-        ux, uy = x[b, 0] - x[a, 0], x[b, 1] - x[a, 1]
-        wx, wy = x[c, 0] - x[a, 0], x[c, 1] - x[a, 1]
+        area = 0.5 * cross(
+            x[b, 0] - x[a, 0], x[b, 1] - x[a, 1], x[c, 0] - x[a, 0], x[c, 1] - x[a, 1]
+        )
         floor = m.element_area_floors[element]
-        if 0.5 * (ux * wy - wx * uy) < floor:
+        if area < floor:
             lift_to_area_floor(x, v, m.point_inverse_masses, m.element_points[element], floor)
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True)
 def lift_to_area_floor(
     x: np.ndarray, v: np.ndarray, inverse_masses: np.ndarray, loop: np.ndarray, floor: float
 ) -> None:
@@ -1167,44 +1173,32 @@ def resolve_contacts(
                 previous, True,
             )  # fmt: skip
         elif stage == STATIC_CONTACTS:
-            count = collide_static(
-                x, x_start, v, v_start, m, static_vertices, static_boxes, loop, start_loop,
-                body_boxes, ints, floats, count, h, True,
-            )  # fmt: skip
-            if with_bodies:  # the body stage ran before this one (CONTACT_STAGES' order)
-                count = relax_contacts(
-                    x, x_start, v, v_start, m, static_vertices, static_boxes, loop, start_loop,
-                    body_boxes, ints, floats, count, h, previous,
+            # After a body stage (CONTACT_STAGES' order), up to RELAX_ROUNDS more rounds
+            # of the body and then the static contacts, on the positions the first
+            # round leaves. A contact found again adds its impulse to its first record
+            # (`merge_repeated_contacts`), so friction caps it at mu times the total.
+            # One loop, so the static stage is inlined once: a cold start compiles
+            # every inlined copy.
+            for round_ in range(1 + RELAX_ROUNDS if with_bodies else 1):
+                first_new = count
+                if round_ > 0:
+                    count = collide_bodies(
+                        x, x_start, v, v_start, m, loop, start_loop, body_boxes, ints, floats,
+                        count, h, previous, False,
+                    )  # fmt: skip
+                count = collide_static(
+                    x, x_start, v, v_start, m, static_vertices, static_boxes, loop,
+                    start_loop, body_boxes, ints, floats, count, h, round_ == 0,
                 )  # fmt: skip
+                if round_ > 0:
+                    if count == first_new:
+                        break
+                    count = merge_repeated_contacts(ints, floats, first_new, count)
         elif stage == AREA_FLOOR:
             enforce_area_floors(x, v, m)
         elif stage == FRICTION:
             apply_friction(v, m.point_inverse_masses, ints, floats, count)
     return keep_touching_contacts(x, m.point_inverse_masses, ints, floats, count, previous)
-
-
-@njit(cache=True, inline="always")  # see world.py: a call pays for every array of Model
-def relax_contacts(
-    x, x_start, v, v_start, m: Model, static_vertices, static_boxes, loop, start_loop,
-    body_boxes, ints, floats, count, h, previous,
-) -> int:  # fmt: skip
-    """Up to RELAX_ROUNDS more rounds of the body and then the static contacts; returns
-    the number of contacts recorded. A contact found again adds its impulse to its
-    first record (`merge_repeated_contacts`), so friction caps it at mu times the total."""
-    for _ in range(RELAX_ROUNDS):
-        first_new = count
-        count = collide_bodies(
-            x, x_start, v, v_start, m, loop, start_loop, body_boxes, ints, floats, count, h,
-            previous, False,
-        )  # fmt: skip
-        count = collide_static(
-            x, x_start, v, v_start, m, static_vertices, static_boxes, loop, start_loop,
-            body_boxes, ints, floats, count, h, False,
-        )  # fmt: skip
-        if count == first_new:
-            break
-        count = merge_repeated_contacts(ints, floats, first_new, count)
-    return count
 
 
 @njit(cache=True)

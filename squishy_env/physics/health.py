@@ -30,6 +30,7 @@ from squishy_env.physics.contacts import (
     compute_body_boxes,
     gather_outline,
     in_box,
+    next_outline_point,
     no_held_contacts,
     point_in_polygon,
     point_on_edge,
@@ -288,9 +289,7 @@ def depth_inside(px: float, py: float, loop: np.ndarray, n: int) -> float:
 def on_outline_edge(x, m: Model, first: int, stop: int, k: int, s: float) -> tuple[float, float]:
     """m: the point at fraction s of edge k of the outline m.outline_points[first:stop],
     from its outline point k to the next (s = 0: that outline point itself)."""
-    p = m.outline_points[k]
-    q = m.outline_points[first + (k + 1 - first) % (stop - first)]
-    return point_on_edge(x, p, q, s)
+    return point_on_edge(x, m.outline_points[k], next_outline_point(m, first, stop, k), s)
 
 
 @njit(cache=True)

@@ -149,19 +149,18 @@ def velocity_verlet(
     The force at the end of a substep is not reused at the start of the next, since
     the contact stages change x and v in between: hence two evaluations, not one.
     """
-    evaluate_forces(program, x, v, control, f, m, held)
     half = 0.5 * h
-    for p in range(x.shape[0]):
-        w = m.point_inverse_masses[p]
-        v[p, 0] += f[p, 0] * w * half
-        v[p, 1] += f[p, 1] * w * half
-        x[p, 0] += v[p, 0] * h
-        x[p, 1] += v[p, 1] * h
-    evaluate_forces(program, x, v, control, f, m, held)
-    for p in range(x.shape[0]):
-        w = m.point_inverse_masses[p]
-        v[p, 0] += f[p, 0] * w * half
-        v[p, 1] += f[p, 1] * w * half
+    # One call site for both evaluations: each site compiles its own inlined copy of
+    # the held contacts (`evaluate_forces`), the longest part of a cold start.
+    for kick in range(2):
+        evaluate_forces(program, x, v, control, f, m, held)
+        for p in range(x.shape[0]):
+            w = m.point_inverse_masses[p]
+            v[p, 0] += f[p, 0] * w * half
+            v[p, 1] += f[p, 1] * w * half
+            if kick == 0:
+                x[p, 0] += v[p, 0] * h
+                x[p, 1] += v[p, 1] * h
 
 
 @njit(cache=True)
@@ -189,26 +188,26 @@ def rk4(
     dv_sum[:] = 0.0
     # Stages 1-3: k_i from the current stage state, then the next stage state
     # x0 + c k_i h with c = 1/2, 1/2, 1; the sums weigh k1 by 1 and k2, k3 by 2.
-    for stage in range(3):
+    # Stage 4 ends the substep. One call site for the four evaluations (see
+    # `velocity_verlet`).
+    sixth = h / 6.0
+    for stage in range(4):
         evaluate_forces(program, x, v, control, f, m, held)
         c = 1.0 if stage == 2 else 0.5
         weight = 1.0 if stage == 0 else 2.0
         for p in range(x.shape[0]):
             w = m.point_inverse_masses[p]
             for d in range(2):
+                if stage == 3:
+                    x[p, d] = x0[p, d] + sixth * (dx_sum[p, d] + v[p, d])
+                    v[p, d] = v0[p, d] + sixth * (dv_sum[p, d] + f[p, d] * w)
+                    continue
                 kx = v[p, d]
                 kv = f[p, d] * w
                 dx_sum[p, d] += weight * kx
                 dv_sum[p, d] += weight * kv
                 x[p, d] = x0[p, d] + c * h * kx
                 v[p, d] = v0[p, d] + c * h * kv
-    evaluate_forces(program, x, v, control, f, m, held)
-    sixth = h / 6.0
-    for p in range(x.shape[0]):
-        w = m.point_inverse_masses[p]
-        for d in range(2):
-            x[p, d] = x0[p, d] + sixth * (dx_sum[p, d] + v[p, d])
-            v[p, d] = v0[p, d] + sixth * (dv_sum[p, d] + f[p, d] * w)
 
 
 @njit(cache=True)
