@@ -189,6 +189,11 @@ class SquishyDropEnv(gym.Env):
       holds that edge even if it ends outside the body (docs/contacts.md): bundled
       `boxes` under random agents 1 mm deep at most (11 before). The default scene steps
       bitwise as before (hashed, as above), so the README's results stand.
+    - v0, 2026-12-24 (last): under velocity Verlet and RK4 (a scene's `integrator`) the
+      held contacts stop a motion over each force evaluation's kick, h / 2, not the
+      whole substep (docs/contacts.md): the `balloons` ring blob now rests under them.
+      Semi-implicit Euler, the default, steps bitwise as before, so the README's results
+      stand.
     """
 
     metadata = {"render_modes": RENDER_MODES, "render_fps": RENDER_FPS}

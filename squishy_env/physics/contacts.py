@@ -972,15 +972,17 @@ def touching(separation: float) -> bool:
 
 
 @njit(cache=True, inline="always")  # called by every force evaluation: see world.py
-def hold_contacts(held, x, v, f, m: Model) -> None:
+def hold_contacts(held, kick: float, x, v, f, m: Model) -> None:
     """Contact forces of the last substep's contacts that still touch: the normal force
-    that stops the relative approach within the substep (a point a gap g away may close
-    it, no faster: speculative), and the Coulomb friction force that stops the slip
-    within it, capped at mu times the normal force; then each body's rolling resistance,
-    the torque that stops its turning within the substep, capped at its coefficient
-    times the sum of normal force x lever arm over its contacts with static colliders.
-    Projected Gauss-Seidel over the contacts and bodies, the contacts warm-started from
-    the last evaluation."""
+    that stops the relative approach within the `kick` (s: how long the force acts on
+    the velocity before the positions next move; the substep h for semi-implicit Euler,
+    h / 2 for velocity Verlet's half kicks and RK4's stages) so that the substep's
+    drift closes no more than the gap g (speculative), and the Coulomb friction force
+    that stops the slip within it, capped at mu times the normal force; then each
+    body's rolling resistance, the torque that stops its turning within it, capped at
+    its coefficient times the sum of normal force x lever arm over its contacts with
+    static colliders. Projected Gauss-Seidel over the contacts and bodies, the contacts
+    warm-started from the last evaluation."""
     ints, floats, count, h = held
     if count == 0:
         return
@@ -1003,7 +1005,7 @@ def hold_contacts(held, x, v, f, m: Model) -> None:
             # resting body, too dear for every sweep.
             for body in range(m.body_rolling_resistance.shape[0]):
                 if m.body_rolling_resistance[body] > 0.0:
-                    resist_rolling(body, held, x, v, f, m)
+                    resist_rolling(body, held, kick, x, v, f, m)
         for c in range(count):
             weight, gap = floats[c, C_WEIGHT], floats[c, C_GAP]
             if weight == 0.0 or not touching(gap):
@@ -1017,12 +1019,12 @@ def hold_contacts(held, x, v, f, m: Model) -> None:
             an = relative_acceleration(f, w, p, q, s, i, j, t, nx, ny)
             old_n = floats[c, C_HOLD_N]
             # Speculative: the point may close the gap within the substep, no faster.
-            normal = max(0.0, old_n - ((vn + gap / h) / h + an) / weight)
+            normal = max(0.0, old_n - ((vn + gap / h) / kick + an) / weight)
             vt = relative_normal_velocity(v, p, q, s, i, j, t, -ny, nx)
             at = relative_acceleration(f, w, p, q, s, i, j, t, -ny, nx)
             old_t = floats[c, C_HOLD_T]
             cap = floats[c, C_FRICTION] * normal
-            tangent = min(cap, max(-cap, old_t - (vt / h + at) / weight))
+            tangent = min(cap, max(-cap, old_t - (vt / kick + at) / weight))
             dn, dt = normal - old_n, tangent - old_t
             floats[c, C_HOLD_N], floats[c, C_HOLD_T] = normal, tangent
             add_contact_force(f, p, q, s, i, j, t, dn * nx - dt * ny, dn * ny + dt * nx)
@@ -1038,12 +1040,12 @@ def on_a_static(ints, floats, c, first, stop) -> bool:
 
 
 @njit(cache=True, inline="always")
-def resist_rolling(body, held, x, v, f, m: Model) -> None:
+def resist_rolling(body, held, kick: float, x, v, f, m: Model) -> None:
     """Body `body`'s rolling resistance (see `hold_contacts`): the torque that stops its
-    turning within the substep, at most its coefficient times the sum over its held
+    turning within the `kick`, at most its coefficient times the sum over its held
     contacts with static colliders (which take the reaction; between two bodies it would
     have to resist their relative turning, both ways) of normal force x lever arm."""
-    ints, floats, count, h = held
+    ints, floats, count, _ = held
     first, stop = m.body_point_ranges[body, 0], m.body_point_ranges[body, 1]
     resting = False
     for c in range(count):
@@ -1074,7 +1076,7 @@ def resist_rolling(body, held, x, v, f, m: Model) -> None:
     if inertia == 0.0:
         return
     cap = m.body_rolling_resistance[body] * lever
-    alpha = min(cap, max(-cap, -spin / h - torque)) / inertia
+    alpha = min(cap, max(-cap, -spin / kick - torque)) / inertia
     for k in range(first, stop):
         f[k, 0] -= m.point_masses[k] * alpha * (x[k, 1] - cy)
         f[k, 1] += m.point_masses[k] * alpha * (x[k, 0] - cx)

@@ -5,10 +5,11 @@ An integrator advances one world by one substep `h` (s):
     integrator(force_program, x, v, control, m, f, scratch, h, held)
 
 `x`, `v` (P, 2) are updated in place; `f` (P, 2) and `scratch` (SCRATCH_SLOTS, P, 2)
-are work buffers; forces come from `evaluate_forces(force_program, ..., held)`, as many
-times as the method needs: the program's forces, then the held contacts' forces
+are work buffers; forces come from `evaluate_forces(force_program, ..., held, kick)`, as
+many times as the method needs: the program's forces, then the held contacts' forces
 (`contacts.hold_contacts`; `held` is the last substep's contact records, their count and
-h, or `contacts.no_held_contacts(h)`). Contacts are otherwise not the
+h, or `contacts.no_held_contacts(h)`; `kick` is how long the evaluation's force acts on
+the velocity before the positions next move). Contacts are otherwise not the
 integrator's business: the contact stages run after it, the same whatever the
 integrator, so the integrators can be compared fairly (docs/accuracy_cost.md does). One
 exception: implicit Euler then passes the contacts' corrections on through its system
@@ -59,11 +60,12 @@ CG_TOLERANCE = 1e-10
 
 
 @njit(cache=True, inline="always")
-def evaluate_forces(program, x, v, control, f, m: Model, held) -> None:
+def evaluate_forces(program, x, v, control, f, m: Model, held, kick: float) -> None:
     """One force evaluation into f (N, (P, 2)): the force program's forces, then the held
-    contacts' answer to them (`contacts.hold_contacts`)."""
+    contacts' answer to them (`contacts.hold_contacts`), which act on the velocity for
+    `kick` s before the positions next move."""
     accumulate_forces(program, x, v, control, f, m)
-    hold_contacts(held, x, v, f, m)
+    hold_contacts(held, kick, x, v, f, m)
 
 
 def integrator_code(name: str) -> int:
@@ -86,7 +88,7 @@ def semi_implicit_euler(
     held,
 ) -> None:
     """Symplectic Euler, the article's method: v += a h, then x += v h (new v)."""
-    evaluate_forces(program, x, v, control, f, m, held)
+    evaluate_forces(program, x, v, control, f, m, held, h)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         v[p, 0] += f[p, 0] * w * h
@@ -113,7 +115,7 @@ def forward_euler(
     1 + (omega h)^2 every substep, so it is unstable at every step size; damping
     stabilises a mode only while omega h < 2 zeta (zeta its damping ratio).
     """
-    evaluate_forces(program, x, v, control, f, m, held)
+    evaluate_forces(program, x, v, control, f, m, held, h)
     for p in range(x.shape[0]):
         w = m.point_inverse_masses[p]
         x[p, 0] += v[p, 0] * h
@@ -151,9 +153,11 @@ def velocity_verlet(
     """
     half = 0.5 * h
     # One call site for both evaluations: each site compiles its own inlined copy of
-    # the held contacts (`evaluate_forces`), the longest part of a cold start.
+    # the held contacts (`evaluate_forces`), the longest part of a cold start. Each
+    # evaluation's force acts for a half kick before the positions next move (the
+    # drift, or the next substep's): the held contacts stop a motion over that.
     for kick in range(2):
-        evaluate_forces(program, x, v, control, f, m, held)
+        evaluate_forces(program, x, v, control, f, m, held, half)
         for p in range(x.shape[0]):
             w = m.point_inverse_masses[p]
             v[p, 0] += f[p, 0] * w * half
@@ -192,7 +196,10 @@ def rk4(
     # `velocity_verlet`).
     sixth = h / 6.0
     for stage in range(4):
-        evaluate_forces(program, x, v, control, f, m, held)
+        # The held contacts stop a motion over h / 2, as far as the first stages carry
+        # a force before the next evaluation. (No damping stops a motion within one
+        # RK4 substep exactly: its stability polynomial has no real root.)
+        evaluate_forces(program, x, v, control, f, m, held, 0.5 * h)
         c = 1.0 if stage == 2 else 0.5
         weight = 1.0 if stage == 0 else 2.0
         for p in range(x.shape[0]):
@@ -416,7 +423,7 @@ def implicit_euler(
     scratch: [0] dv, [1] residual, [2]-[4] the solver's (see `solve_system`). The
     per-spring blocks, (S, 4), are allocated per substep (the scratch is per point).
     """
-    evaluate_forces(program, x, v, control, f, m, held)
+    evaluate_forces(program, x, v, control, f, m, held, h)
     springs_on = has_springs(program)
     dv, r = scratch[0], scratch[1]
     springs = m.spring_points

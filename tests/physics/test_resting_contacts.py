@@ -39,25 +39,7 @@ REST_KINETIC_ENERGY = 1e-6
 """J per kg of body: at rest, whatever the integrator."""
 REST_DRIFT = 1e-4
 """m/s: the fastest a settled body's centre may move (over each second)."""
-
-
-RING_BLOB_CREEP = pytest.mark.xfail(
-    strict=True,
-    reason="the balloons scene's ring blob, resting on one vertex, turns at about 1e-4 rad/s "
-    "under velocity Verlet and RK4 (the held contacts and rolling resistance stop its "
-    "turning within each substep, not its angle: a velocity-level hold leaks what its "
-    "4 sweeps leave), tips onto a face at about 40 s (4e-5 J/kg) and creeps there at "
-    "about 0.1 mm/s",
-)
-REST_CASES = [
-    *[("alone", i) for i in INTEGRATORS],
-    *[("boxes", i) for i in INTEGRATORS],
-    *[
-        pytest.param("balloons", i, marks=[] if i in ("semi_implicit_euler", "implicit_euler")
-                     else RING_BLOB_CREEP)
-        for i in INTEGRATORS
-    ],
-]  # fmt: skip
+REST_CASES = [(scene, i) for scene in ("alone", "boxes", "balloons") for i in INTEGRATORS]
 
 
 @pytest.mark.parametrize(("scene", "integrator"), REST_CASES)
