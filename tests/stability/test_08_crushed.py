@@ -33,7 +33,10 @@ OVERLOAD = (
     "its outline folded through itself; before the relax round of contacts a point ended "
     "0.17 m inside the load; before every body had an area floor it turned inside out; "
     "self-contact alone squeezes it out above the load: docs/stability.md. (The 1:100 mass "
-    "ratio itself is carried: the same load on a blob stiff enough for it passes.)"
+    "ratio itself is carried: the same load on a blob stiff enough for it passes.) pymunk "
+    "(Chipmunk2D) fails the same case worse, as a spring body (it has no shape matching): "
+    "39 to 206 J gained, points pushed through the floor or the load, or inside out "
+    "(benchmarks/anchor_overload.py, docs/stability.md)."
 )
 
 
