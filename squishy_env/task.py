@@ -711,10 +711,11 @@ def _task_step_inputs(task_buffers, world_inputs):
 def _step_each_in_parallel(actions, positions, velocities, squishy, e, drive, programs,
                            substeps, h, m, work, full, observations) -> None:  # fmt: skip
     # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
-    # (Tuples come one by one: a parallel loop takes no nested tuple.)
+    # (Tuples come one by one: a parallel loop takes no nested tuple.) prange's index is
+    # unsigned: as int64 it calls the serial loop's `step_world`, not a second compile.
     for w in prange(positions.shape[0]):
-        step_world(w, actions, positions, velocities, squishy, e, drive, programs, substeps,
-                   h, m, work, full, observations)  # fmt: skip
+        step_world(np.int64(w), actions, positions, velocities, squishy, e, drive, programs,
+                   substeps, h, m, work, full, observations)  # fmt: skip
 
 
 @njit(cache=True)

@@ -387,8 +387,10 @@ def _step_inputs(buffers, token):
 @njit(cache=True, parallel=True)
 def _advance_each_in_parallel(programs, substeps, h, x, v, control, m, work) -> None:
     # Worlds are independent, so each thread's arithmetic is exactly the serial one's.
+    # prange's index is unsigned: as int64 it calls the serial loop's `_advance_world`,
+    # not a second compile of the whole step (about 90 s cold).
     for w in prange(x.shape[0]):
-        _advance_world(w, programs, substeps, h, x, v, control, m, work)
+        _advance_world(np.int64(w), programs, substeps, h, x, v, control, m, work)
 
 
 @njit(cache=True)
