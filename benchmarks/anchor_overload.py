@@ -31,32 +31,22 @@ from squishy_env.physics.forces import loop_area
 from squishy_env.physics.scene import DEFAULT_FRICTION
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the case is the test's own
-from tests.stability.scenario import blob, box, scene
-from tests.stability.test_08_crushed import SHAPE_STIFFNESS, SLOT
+from tests.stability.test_08_crushed import SHAPE_STIFFNESS, SLOT, blob_under_a_box
 
 LOAD_MASS = 100.0
 """kg: the load of the xfail."""
 
 
-def overload_spec() -> dict:
-    """The xfail's scene (test_08's `_blob_under_a_box(100.0, SHAPE_STIFFNESS)`)."""
-    bodies = [
-        blob("squishy", (5.0, 0.5 + 1e-3), shape_stiffness=SHAPE_STIFFNESS, damping=1.5),
-        box("load", (5.0, 1.25), (1.04, 0.4), mass=LOAD_MASS, stiffness=500.0 * LOAD_MASS,
-            damping=LOAD_MASS, friction=0.1),
-    ]  # fmt: skip
-    return scene(bodies, statics=SLOT)
-
-
 def run_pymunk(radius: float, seconds: float, iterations: int) -> dict[str, float]:
     import pymunk
 
-    spec = overload_spec()
+    spec = blob_under_a_box(LOAD_MASS, SHAPE_STIFFNESS)
     built = load_scene(spec)
     model, layout = built.model()
     world = built.build(1)
-    squishy = slice(*model.body_point_ranges[layout.body_index("squishy")])
-    outline = model.outline_points[slice(*model.body_outline_ranges[0])]
+    blob, load_index = layout.body_index("squishy"), layout.body_index("load")
+    squishy = slice(*model.body_point_ranges[blob])
+    outline = model.outline_points[slice(*model.body_outline_ranges[blob])]
     space = pymunk.Space()
     space.gravity = tuple(model.gravity)
     space.iterations = iterations
@@ -77,7 +67,7 @@ def run_pymunk(radius: float, seconds: float, iterations: int) -> dict[str, floa
         body = pymunk.Body(mass, pymunk.moment_for_circle(mass, 0, radius))
         body.position = tuple(layout.initial_positions[p])
         shape = pymunk.Circle(body, radius)
-        shape.friction = np.sqrt(model.body_friction[0])
+        shape.friction = np.sqrt(model.body_friction[blob])
         shape.filter = pymunk.ShapeFilter(group=1)  # the blob's own points do not collide
         space.add(body, shape)
         points.append(body)
@@ -88,10 +78,12 @@ def run_pymunk(radius: float, seconds: float, iterations: int) -> dict[str, floa
             spring = pymunk.DampedSpring(points[a], points[b], (0, 0), (0, 0), rest, k, c)
             space.add(spring)
             springs.append((points[a], points[b], rest, k))
-    load = pymunk.Body(LOAD_MASS, pymunk.moment_for_box(LOAD_MASS, (1.04, 0.4)))
-    load.position = (5.0, 1.25)
-    load_shape = pymunk.Poly.create_box(load, (1.04, 0.4))
-    load_shape.friction = np.sqrt(model.body_friction[1])
+    load_spec = spec["bodies"][load_index]
+    size = tuple(load_spec["size"])
+    load = pymunk.Body(LOAD_MASS, pymunk.moment_for_box(LOAD_MASS, size))
+    load.position = tuple(load_spec["center"])
+    load_shape = pymunk.Poly.create_box(load, size)
+    load_shape.friction = np.sqrt(model.body_friction[load_index])
     space.add(load, load_shape)
     g = -model.gravity[1]
 

@@ -40,13 +40,19 @@ OVERLOAD = (
 )
 
 
-def _blob_under_a_box(mass: float, shape_stiffness: float, damping: float = 1.5) -> Run:
+def blob_under_a_box(mass: float, shape_stiffness: float, damping: float = 1.5) -> dict:
+    """The scene: a blob (body 0) under a box "load" of `mass` kg (body 1) in the SLOT
+    (benchmarks/anchor_overload.py runs it in pymunk too)."""
     bodies = [
         blob("squishy", (5.0, 0.5 + 1e-3), shape_stiffness=shape_stiffness, damping=damping),
         box("load", (5.0, 1.25), (1.04, 0.4), mass=mass, stiffness=500.0 * mass,
             damping=mass, friction=0.1),
     ]  # fmt: skip
-    run = Run(scene(bodies, statics=SLOT))
+    return scene(bodies, statics=SLOT)
+
+
+def _blob_under_a_box(mass: float, shape_stiffness: float, damping: float = 1.5) -> Run:
+    run = Run(blob_under_a_box(mass, shape_stiffness, damping))
     run.run(300)
     run.run_until_rest(1200)
     return run
